@@ -1,0 +1,1 @@
+"""rnnctl: recurrent-neural-network QP control of redundant manipulators."""

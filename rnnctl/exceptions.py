@@ -1,0 +1,69 @@
+"""Exceptions raised by rnnctl.
+
+Every error a user can cause derives from :class:`RnnctlError`, so a script (and the
+CLI) can catch one type and print one clear line.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+
+class RnnctlError(Exception):
+    """Base class of every error rnnctl raises on bad input or an unsolvable state."""
+
+
+class InvalidInput(RnnctlError, ValueError):
+    """A value given to rnnctl has the wrong shape, type or range."""
+
+
+class ScenarioError(RnnctlError):
+    """A scenario file is missing, malformed, or holds a bad value.
+
+    Attributes:
+        source: The file (or scenario name) the error was found in.
+        key: The dotted key of the offending entry, or ``None`` for the whole file.
+    """
+
+    def __init__(self, source: str, message: str, key: str | None = None):
+        self.source = source
+        self.key = key
+        where = f"{source}: " if key is None else f"{source}: [{key}] "
+        super().__init__(where + message)
+
+
+class UnknownScenario(RnnctlError):
+    """A scenario name is neither a shipped scenario nor an existing file."""
+
+    def __init__(self, name: str, available: Iterable[str]):
+        self.name = name
+        self.available = sorted(available)
+        super().__init__(
+            f"unknown scenario {name!r}: not a file, and not one of "
+            + ", ".join(self.available)
+        )
+
+
+class RobotModelError(RnnctlError):
+    """A robot model (URDF or critical-point specification) cannot be loaded."""
+
+
+class InvalidFrame(RobotModelError):
+    """A frame name does not exist in the robot model."""
+
+    def __init__(self, frame: str, valid: Iterable[str], context: str = ""):
+        self.frame = frame
+        self.valid = sorted(valid)
+        prefix = f"{context}: " if context else ""
+        super().__init__(
+            f"{prefix}frame {frame!r} does not exist in the model; valid frames: "
+            + ", ".join(self.valid)
+        )
+
+
+class InvalidClassK(InvalidInput):
+    """A function given as class-K is not one (g(0) != 0, or not increasing)."""
+
+
+class SolverError(RnnctlError):
+    """A QP solver is unknown, not installed, or failed in a way that cannot be recovered."""

@@ -1,0 +1,73 @@
+"""OSQP baseline: one persistent workspace per problem shape, updated with ``update()``."""
+
+from __future__ import annotations
+
+import numpy as np
+import osqp
+import qpsolvers
+import scipy.sparse as sp
+
+from rnnctl.solvers.qp_solver import QPSolver, Workspace
+
+
+def _dense_pattern(M: np.ndarray) -> sp.csc_matrix:
+    """CSC matrix holding every entry of ``M`` (zeros included), so the pattern never changes."""
+    rows, cols = M.shape
+    indptr = np.arange(0, rows * cols + 1, rows)
+    indices = np.tile(np.arange(rows), cols)
+    return sp.csc_matrix((M.flatten(order="F"), indices, indptr), shape=(rows, cols))
+
+
+def _stack(problem: qpsolvers.Problem):
+    """OSQP's l ≤ M x ≤ u with M = [A; G; I] and the upper triangle of P."""
+    n = problem.P.shape[0]
+    blocks, lower, upper = [problem.A], [problem.b], [problem.b]
+    if problem.G is not None:
+        blocks.append(problem.G)
+        lower.append(np.full(problem.G.shape[0], -np.inf))
+        upper.append(problem.h)
+    blocks.append(np.eye(n))
+    lower.append(problem.lb)
+    upper.append(problem.ub)
+    return np.vstack(blocks), np.concatenate(lower), np.concatenate(upper)
+
+
+class _OSQPWorkspace(Workspace):
+    def __init__(self, problem: qpsolvers.Problem, eps_abs: float | None):
+        self.n = problem.P.shape[0]
+        self.m_eq = problem.A.shape[0]
+        self.m_in = 0 if problem.G is None else problem.G.shape[0]
+        M, lo, up = _stack(problem)
+        self.P = _dense_pattern(np.triu(problem.P))
+        self.M = _dense_pattern(M)
+        settings = {"verbose": False, "warm_starting": True}
+        if eps_abs is not None:
+            settings.update(eps_abs=eps_abs, eps_rel=0.0, polishing=True, max_iter=100000)
+        self.solver = osqp.OSQP()
+        self.solver.setup(self.P, problem.q, self.M, lo, up, **settings)
+
+    def solve(self, problem: qpsolvers.Problem) -> qpsolvers.Solution:
+        M, lo, up = _stack(problem)
+        # P is the same on every tick of a workspace (I, or the softening weights).
+        self.solver.update(q=problem.q, l=lo, u=up, Ax=M.flatten(order="F"))
+        res = self.solver.solve()
+        sol = qpsolvers.Solution(problem)
+        sol.found = res.info.status_val in (osqp.SolverStatus.OSQP_SOLVED,
+                                           osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+        if sol.found:
+            k, r = self.m_eq, self.m_in
+            sol.x = np.array(res.x)
+            sol.y = np.array(res.y[:k])
+            sol.z = np.array(res.y[k:k + r]) if r else None
+            sol.z_box = np.array(res.y[k + r:])
+        sol.extras = {"status": str(res.info.status), "iterations": int(res.info.iter)}
+        return sol
+
+
+class OSQPSolver(QPSolver):
+    """QP (11) by OSQP (ADMM), the workspace set up once and updated every tick."""
+
+    name = "osqp"
+
+    def make_workspace(self, problem: qpsolvers.Problem) -> Workspace:
+        return _OSQPWorkspace(problem, self.eps_abs)
