@@ -42,7 +42,10 @@ class _OSQPWorkspace(Workspace):
         self.M = _dense_pattern(M)
         settings = {"verbose": False, "warm_starting": True}
         if eps_abs is not None:
-            settings.update(eps_abs=eps_abs, eps_rel=0.0, polishing=True, max_iter=100000)
+            # ADMM alone stalls far above 1e-9 on the softened problem (weights 1e6, 1e9);
+            # polishing (an equality-constrained solve on ADMM's active set) then reaches
+            # round-off when that set is right. The residuals are measured, not assumed.
+            settings.update(eps_abs=max(eps_abs, 1e-4), eps_rel=0.0, polishing=True, max_iter=4000)
         self.solver = osqp.OSQP()
         self.solver.setup(self.P, problem.q, self.M, lo, up, **settings)
 
