@@ -33,8 +33,7 @@ def compute_metrics(scenario: Scenario, robot: Robot, solver: Solver, log, wall_
     tick_us = log.tick_time * 1e6
     return {
         "scenario": scenario.name,
-        "solver": solver.name if solver.name != "rnn" else f"rnn-{getattr(solver, 'settings').variant}"
-        if getattr(solver, "settings", None) is not None and solver.settings.variant != "newton" else solver.name,
+        "solver": solver.name,
         "robot": robot.name,
         "avoidance": bool(scenario.parameters.avoidance),
         "duration_s": float(scenario.duration),

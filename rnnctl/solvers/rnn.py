@@ -102,6 +102,7 @@ class RNN(Solver):
         if not (np.isfinite(control_dt) and control_dt > 0):
             raise InvalidInput(f"control_dt must be positive [s], got {control_dt!r}")
         self.settings = settings or RNNSettings()
+        self.name = "rnn" if self.settings.variant == "newton" else f"rnn-{self.settings.variant}"
         self.control_dt = float(control_dt)
         self.reset()
 

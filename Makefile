@@ -1,0 +1,31 @@
+# rnnctl: `make demo` and `make test` from a fresh clone (Python 3.11, PyPI only).
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: install demo test bench lint clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+
+# A non-editable install: tests and demo run the package as users get it.
+install: $(BIN)/python
+	$(BIN)/python -m pip install -q '.[test,extra-solvers]'
+
+demo: install
+	$(BIN)/python -m rnnctl.demo --out out --no-avoidance-too
+
+test: install
+	cd tests && ../$(BIN)/python -m pytest -q -p no:cacheprovider
+
+bench: install
+	$(BIN)/rnnctl bench --out benchmarks
+
+lint: $(BIN)/python
+	$(BIN)/python -m pip install -q ruff
+	$(BIN)/ruff check rnnctl robots tests examples
+
+clean:
+	rm -rf out build *.egg-info
