@@ -8,6 +8,8 @@ A specification names the URDF, the task frame and the critical points::
     task_frame = "ee"
     task_offset = [0.0, 0.0, 0.0]  # optional [m]
     task_axes = [0, 1]             # optional, default [0, 1, 2]
+    locked_joints = ["panda_finger_joint1"]  # optional: joints fixed at locked_positions
+    locked_positions = [0.0]       # optional, default 0 for each locked joint [rad or m]
     [[critical_points]]
     name = "A1"
     frame = "link1"
@@ -26,11 +28,15 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+import pinocchio as pin
+
 from rnnctl.exceptions import RobotModelError
 from rnnctl.robot.critical_points import CriticalPoint
 from rnnctl.robot.robot import Robot, model_from_urdf
 
-_SPEC_KEYS = {"name", "urdf", "task_frame", "task_offset", "task_axes", "critical_points", "description"}
+_SPEC_KEYS = {"name", "urdf", "task_frame", "task_offset", "task_axes", "critical_points", "description",
+              "locked_joints", "locked_positions"}
 
 
 def models_dir() -> Path:
@@ -73,6 +79,38 @@ def _resolve_urdf(value: Any, spec_path: Path) -> Path:
     )
 
 
+def _lock_joints(model: pin.Model, spec: Mapping[str, Any], spec_path: Path) -> pin.Model:
+    """Reduce ``model`` by fixing the joints listed under ``locked_joints``."""
+    names = spec.get("locked_joints", [])
+    if not (isinstance(names, list) and all(isinstance(v, str) for v in names)):
+        raise RobotModelError(f"{spec_path}: locked_joints must be a list of joint names, got {names!r}")
+    if not names:
+        if "locked_positions" in spec:
+            raise RobotModelError(f"{spec_path}: locked_positions given without locked_joints")
+        return model
+    valid = [model.names[i] for i in range(1, model.njoints)]
+    for name in names:
+        if name not in valid:
+            raise RobotModelError(
+                f"{spec_path}: locked joint {name!r} does not exist in the model; valid joints: "
+                + ", ".join(valid)
+            )
+    values = spec.get("locked_positions", [0.0] * len(names))
+    if not (isinstance(values, list) and len(values) == len(names)
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)):
+        raise RobotModelError(
+            f"{spec_path}: locked_positions must be {len(names)} numbers (one per locked joint), got {values!r}"
+        )
+    q = pin.neutral(model)
+    for name, value in zip(names, values, strict=True):
+        joint = model.joints[model.getJointId(name)]
+        if joint.nq != 1:
+            raise RobotModelError(f"{spec_path}: locked joint {name!r} has {joint.nq} coordinates; expected 1")
+        q[joint.idx_q] = float(value)
+    ids = [model.getJointId(name) for name in names]
+    return pin.buildReducedModel(model, ids, np.asarray(q))
+
+
 def robot_from_spec(spec: Mapping[str, Any], spec_path: Path) -> Robot:
     """Build a robot from an already-parsed specification table."""
     unknown = set(spec) - _SPEC_KEYS
@@ -85,7 +123,7 @@ def robot_from_spec(spec: Mapping[str, Any], spec_path: Path) -> Robot:
     if not isinstance(cps, list) or not cps:
         raise RobotModelError(f"{spec_path}: [critical_points] must be a non-empty array of tables")
     points = [CriticalPoint.from_dict(e, f"{spec_path}: critical_points[{i}]") for i, e in enumerate(cps)]
-    model = model_from_urdf(_resolve_urdf(spec["urdf"], spec_path))
+    model = _lock_joints(model_from_urdf(_resolve_urdf(spec["urdf"], spec_path)), spec, spec_path)
     offset = spec.get("task_offset", [0.0, 0.0, 0.0])
     axes = spec.get("task_axes", [0, 1, 2])
     if not (isinstance(offset, list) and len(offset) == 3 and all(isinstance(v, (int, float)) for v in offset)):
