@@ -19,8 +19,10 @@ from typing import Any
 import numpy as np
 
 from rnnctl.exceptions import RnnctlError, ScenarioError, UnknownScenario
+from rnnctl.obstacles.cylinder import Cylinder
 from rnnctl.obstacles.obstacle import Obstacle
 from rnnctl.obstacles.point_set import PointSet
+from rnnctl.obstacles.sphere import Sphere
 from rnnctl.qp.class_k import KINDS as CLASS_K_KINDS
 from rnnctl.qp.class_k import ClassK
 from rnnctl.qp.problem import ControlParameters, ControlProblem
@@ -129,7 +131,24 @@ def _points_obstacle(r: _Reader) -> Obstacle:
     return PointSet(points, velocity)
 
 
+def _sphere_obstacle(r: _Reader) -> Obstacle:
+    return Sphere(r.vector("center", _REQUIRED, 3), r.number("radius", _REQUIRED, positive=True),
+                  r.vector("velocity", None, 3))
+
+
+def _cylinder_obstacle(r: _Reader) -> Obstacle:
+    center = r.vector("center", _REQUIRED, 3)
+    radius = r.number("radius", _REQUIRED, positive=True)
+    height = r.number("height", _REQUIRED, positive=True)
+    axis = r.vector("axis", [0.0, 0.0, 1.0], 3)
+    if not np.linalg.norm(axis) > 0:
+        raise r.error("axis", f"expected a non-zero vector, got {axis.tolist()!r}")
+    return Cylinder(center, radius, height, axis, r.vector("velocity", None, 3))
+
+
 OBSTACLE_KINDS["points"] = _points_obstacle
+OBSTACLE_KINDS["sphere"] = _sphere_obstacle
+OBSTACLE_KINDS["cylinder"] = _cylinder_obstacle
 
 
 @dataclass(frozen=True)
