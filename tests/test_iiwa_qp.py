@@ -80,3 +80,11 @@ def test_iiwa_cylinder_closed_loop_rnn(closed_loop):
     assert m["max_joint_limit_violation_rad"] == 0.0
     assert m["max_velocity_limit_violation_rad_s"] <= 1e-9
     assert m["infeasible_ticks"] == 0
+
+
+def test_plot_3d_writes_figures(closed_loop, tmp_path):
+    from rnnctl.sim.plots3d import plot_3d
+
+    paths = plot_3d(closed_loop, tmp_path)
+    assert [p.name for p in paths] == ["path3d.png", "snapshots3d.png"]
+    assert all(p.stat().st_size > 10_000 for p in paths)
