@@ -454,8 +454,11 @@ def closed_loop_rows(rec: Recording, config: BenchConfig, progress=None) -> list
 # Fast tick and batched mode
 
 
-def fast_tick_rows(rec: Recording, same_rows: list[dict], progress=None) -> list[dict]:
-    """The compiled tick on the recorded states, side by side with the reference tick."""
+def fast_tick_rows(rec: Recording, same_rows: list[dict], progress=None, full: Scenario | None = None) -> list[dict]:
+    """The compiled tick on the recorded states, side by side with the reference tick.
+
+    The fast closed loop runs ``full`` (the scenario at its file's duration) if given.
+    """
     from rnnctl.fast import FastController, simulate_fast
 
     sc = rec.scenario
@@ -518,14 +521,14 @@ def fast_tick_rows(rec: Recording, same_rows: list[dict], progress=None) -> list
     if progress:
         progress(f"{sc.name} fast closed loop")
     try:
-        run = simulate_fast(sc)
+        run = simulate_fast(full or sc)
         ticks = len(run.t)
         rows.append(_row(kind="fast-tick", scenario=sc.name, robot=robot.name, solver="rnn-fast", settings="-",
                          mode="closed-loop", found=bool(np.all(np.isfinite(run.qdot))), error="", ticks=ticks,
                          min_clearance_m=float(run.min_clearance.min()), wall_time_s=run.wall_time,
                          wall_per_tick_us=run.wall_time / ticks * 1e6,
                          solver_settings=json.dumps({"rnn": RNN(sc.rnn, sc.control_dt).describe(),
-                                                     "duration_s": sc.duration})))
+                                                     "duration_s": (full or sc).duration})))
     except Exception as exc:
         rows.append(_failed("fast-tick", sc.name, robot.name, "rnn-fast", "-", "closed-loop", _describe(exc)))
     return rows
@@ -661,7 +664,8 @@ def run_benchmark(config: BenchConfig, csv_path: Path, progress: Callable[[str],
     rows: list[dict] = []
     for name in config.scenarios:
         try:
-            scenario = scenario_for_bench(load_scenario(name), config.duration)
+            original = load_scenario(name)
+            scenario = scenario_for_bench(original, config.duration)
             if progress:
                 progress(f"{scenario.name} recording")
             rec = record(scenario, config)
@@ -677,7 +681,7 @@ def run_benchmark(config: BenchConfig, csv_path: Path, progress: Callable[[str],
         if config.closed_loop:
             rows += closed_loop_rows(rec, config, progress)
         if config.fast and _point_sets_only(scenario):
-            rows += fast_tick_rows(rec, same, progress)
+            rows += fast_tick_rows(rec, same, progress, full=original)
         write_csv(rows, csv_path)
         if advance:
             advance()
