@@ -54,7 +54,9 @@ def _fd_gradient(ob, p, t, eps=1e-6):
     for k in range(3):
         dp = np.zeros(3)
         dp[k] = eps
-        g[k] = (ob.proximity((p + dp)[None], t).distance[0, 0] - ob.proximity((p - dp)[None], t).distance[0, 0]) / (2 * eps)
+        g[k] = (
+            ob.proximity((p + dp)[None], t).distance[0, 0] - ob.proximity((p - dp)[None], t).distance[0, 0]
+        ) / (2 * eps)
     return g
 
 
@@ -63,7 +65,9 @@ CASES += [(CYLINDER, n, p) for n, p in _cylinder_points(CYLINDER).items()]
 CASES += [(TILTED, n, p) for n, p in _cylinder_points(TILTED, 0.7).items()]
 
 
-@pytest.mark.parametrize(("ob", "name", "p"), CASES, ids=[f"{type(c[0]).__name__}-{i}-{c[1]}" for i, c in enumerate(CASES)])
+@pytest.mark.parametrize(
+    ("ob", "name", "p"), CASES, ids=[f"{type(c[0]).__name__}-{i}-{c[1]}" for i, c in enumerate(CASES)]
+)
 def test_gradient_matches_finite_differences(ob, name, p):
     t = 0.7 if ob is TILTED else 0.0
     prox = ob.proximity(p[None], t)
@@ -82,8 +86,17 @@ def test_gradient_matches_finite_differences(ob, name, p):
 def _coal_distance(shape, rotation, center, p):
     req, res = coal.DistanceRequest(), coal.DistanceResult()
     tiny = coal.Sphere(1e-9)
-    return coal.distance(shape, coal.Transform3s(rotation, center), tiny,
-                         coal.Transform3s(np.eye(3), np.asarray(p)), req, res) + 1e-9
+    return (
+        coal.distance(
+            shape,
+            coal.Transform3s(rotation, center),
+            tiny,
+            coal.Transform3s(np.eye(3), np.asarray(p)),
+            req,
+            res,
+        )
+        + 1e-9
+    )
 
 
 def test_distance_matches_coal_outside():
@@ -123,36 +136,58 @@ def test_moving_shapes_and_reference_points():
     assert CYLINDER.reference_points(1.0).shape == (1, 3)
 
 
-@pytest.mark.parametrize("bad", [
-    lambda: Sphere([0, 0], 0.1), lambda: Sphere([0, 0, 0], -1.0), lambda: Cylinder([0, 0, 0], 0.1, 0.0),
-    lambda: Cylinder([0, 0, 0], 0.1, 1.0, axis=[0, 0, 0]), lambda: Cylinder([0, 0, 0], 0.1, 1.0, velocity=[1, 2]),
-])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        lambda: Sphere([0, 0], 0.1),
+        lambda: Sphere([0, 0, 0], -1.0),
+        lambda: Cylinder([0, 0, 0], 0.1, 0.0),
+        lambda: Cylinder([0, 0, 0], 0.1, 1.0, axis=[0, 0, 0]),
+        lambda: Cylinder([0, 0, 0], 0.1, 1.0, velocity=[1, 2]),
+    ],
+)
 def test_bad_shapes_raise(bad):
     with pytest.raises(InvalidInput):
         bad()
 
 
 def _scenario(obstacle):
-    return {"robot": "iiwa14", "q0": [0.0] * 7, "target": {"center": [0.0, -0.6, 0.1], "radius": 0.1,
-                                                          "angular_velocity": 0.5}, "obstacles": [obstacle]}
+    return {
+        "robot": "iiwa14",
+        "q0": [0.0] * 7,
+        "target": {"center": [0.0, -0.6, 0.1], "radius": 0.1, "angular_velocity": 0.5},
+        "obstacles": [obstacle],
+    }
 
 
 def test_scenario_kinds():
-    s = parse_scenario(_scenario({"kind": "cylinder", "center": [0, 0, 0], "radius": 0.1, "height": 1.0}), "x.toml")
+    s = parse_scenario(
+        _scenario({"kind": "cylinder", "center": [0, 0, 0], "radius": 0.1, "height": 1.0}), "x.toml"
+    )
     assert isinstance(s.obstacles[0], Cylinder)
-    s = parse_scenario(_scenario({"kind": "sphere", "center": [0, 0, 1], "radius": 0.1, "velocity": [0, 0, 1]}),
-                       "x.toml")
+    s = parse_scenario(
+        _scenario({"kind": "sphere", "center": [0, 0, 1], "radius": 0.1, "velocity": [0, 0, 1]}), "x.toml"
+    )
     assert isinstance(s.obstacles[0], Sphere)
 
 
-@pytest.mark.parametrize(("entry", "key"), [
-    ({"kind": "sphere", "center": [0, 0], "radius": 0.1}, "obstacles[0].center"),
-    ({"kind": "sphere", "center": [0, 0, 0], "radius": -0.1}, "obstacles[0].radius"),
-    ({"kind": "sphere", "center": [0, 0, 0]}, "obstacles[0].radius"),
-    ({"kind": "cylinder", "center": [0, 0, 0], "radius": 0.1}, "obstacles[0].height"),
-    ({"kind": "cylinder", "center": [0, 0, 0], "radius": 0.1, "height": 1, "axis": [0, 0, 0]}, "obstacles[0].axis"),
-    ({"kind": "cylinder", "center": [0, 0, 0], "radius": 0.1, "height": 1, "colour": "red"}, "obstacles[0].colour"),
-])
+@pytest.mark.parametrize(
+    ("entry", "key"),
+    [
+        ({"kind": "sphere", "center": [0, 0], "radius": 0.1}, "obstacles[0].center"),
+        ({"kind": "sphere", "center": [0, 0, 0], "radius": -0.1}, "obstacles[0].radius"),
+        ({"kind": "sphere", "center": [0, 0, 0]}, "obstacles[0].radius"),
+        ({"kind": "cylinder", "center": [0, 0, 0], "radius": 0.1}, "obstacles[0].height"),
+        (
+            {"kind": "cylinder", "center": [0, 0, 0], "radius": 0.1, "height": 1, "axis": [0, 0, 0]},
+            "obstacles[0].axis",
+        ),
+        (
+            {"kind": "cylinder", "center": [0, 0, 0], "radius": 0.1, "height": 1, "colour": "red"},
+            "obstacles[0].colour",
+        ),
+    ],
+)
 def test_scenario_errors_name_file_and_key(entry, key):
     with pytest.raises(ScenarioError) as info:
         parse_scenario(_scenario(entry), "bad.toml")

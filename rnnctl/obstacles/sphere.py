@@ -53,4 +53,5 @@ class Sphere(Obstacle):
         return Proximity((norm - self.radius)[:, None], normal[:, None, :], witness[:, None, :], vel)
 
     def __repr__(self) -> str:
-        return f"Sphere(center={self.center.tolist()}, radius={self.radius}, velocity={self.velocity.tolist()})"
+        return (f"Sphere(center={self.center.tolist()}, radius={self.radius}, "
+                f"velocity={self.velocity.tolist()})")

@@ -99,13 +99,16 @@ def _lock_joints(model: pin.Model, spec: Mapping[str, Any], spec_path: Path) -> 
     if not (isinstance(values, list) and len(values) == len(names)
             and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)):
         raise RobotModelError(
-            f"{spec_path}: locked_positions must be {len(names)} numbers (one per locked joint), got {values!r}"
+            f"{spec_path}: locked_positions must be {len(names)} numbers (one per locked joint), "
+            f"got {values!r}"
         )
     q = pin.neutral(model)
     for name, value in zip(names, values, strict=True):
         joint = model.joints[model.getJointId(name)]
         if joint.nq != 1:
-            raise RobotModelError(f"{spec_path}: locked joint {name!r} has {joint.nq} coordinates; expected 1")
+            raise RobotModelError(
+                f"{spec_path}: locked joint {name!r} has {joint.nq} coordinates; expected 1"
+            )
         q[joint.idx_q] = float(value)
     ids = [model.getJointId(name) for name in names]
     return pin.buildReducedModel(model, ids, np.asarray(q))

@@ -58,8 +58,8 @@ def _draw_obstacle(ax, ob, t: float, clip_z: tuple[float, float] | None = None) 
             hi = min(hi, (clip_z[1] - c[2]) * np.sign(axis[2]))
             lo, hi = min(lo, hi), max(lo, hi)
         phi, h = np.meshgrid(np.linspace(0, 2 * np.pi, 40), np.linspace(lo, hi, 2))
-        pts = (c[:, None, None] + ob.radius * (np.cos(phi) * e1[:, None, None] + np.sin(phi) * e2[:, None, None])
-               + h * axis[:, None, None])
+        ring = np.cos(phi) * e1[:, None, None] + np.sin(phi) * e2[:, None, None]
+        pts = c[:, None, None] + ob.radius * ring + h * axis[:, None, None]
         ax.plot_surface(pts[0], pts[1], pts[2], color="tab:red", alpha=0.35, linewidth=0)
         ends = np.array([c + lo * axis, c + hi * axis])
         return np.vstack([ends - ob.radius, ends + ob.radius])
