@@ -1,0 +1,147 @@
+"""Closed-loop runs of the planar scenarios (paper §4.2–4.6) with the RNN and QP solvers.
+
+Each 20 s run is simulated once (module-level cache) and graded by several tests.
+Measured cost per 20 s run (2 cores): rnn ≈ 4 s, osqp ≈ 8 s, proxqp ≈ 70 s; the proxqp
+runs (≈ 9 min for all eight) therefore only run with RNNCTL_SLOW_TESTS=1.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+
+import numpy as np
+import pytest
+
+from helpers import PLANAR_SCENARIOS, scenario_dict, scenario_from_dict
+from rnnctl.controller import Controller
+from rnnctl.scenario import load_scenario
+from rnnctl.sim import simulate
+
+SLOW = os.environ.get("RNNCTL_SLOW_TESTS", "") not in ("", "0")
+#: Bound on max tracking error for t ≥ 10 s, in [m].
+STEADY_BOUND = {
+    "single-obstacle": 1e-4, "class-k-linear": 1e-4, "class-k-quadratic": 1e-4,
+    "class-k-tanh10": 1e-4, "class-k-tanh5": 1e-4,
+    "multi-obstacle": 1e-3, "envelope": 1e-3, "moving-obstacle": 5e-4,
+}
+SAFETY_TOL = 1e-3  # [m]
+
+
+@functools.cache
+def run(name: str, solver: str, avoidance: bool = True):
+    sc = load_scenario(name)
+    if not avoidance:
+        sc = sc.with_overrides(avoidance=False)
+    return simulate(sc, solver)
+
+
+OSQP_STUCK = pytest.mark.xfail(
+    strict=True, run=SLOW,
+    reason="package bug: from multi-obstacle's q0 (inside d) OSQP's softened QP hits max_iter on every "
+           "tick, the controller commands θ̇ = 0 and the arm stays at clearance 0.0929 m for 20 s "
+           "(≈ 130 s per run under load; runs with RNNCTL_SLOW_TESTS=1)")
+FULL_RUNS = [
+    pytest.param(name, solver, marks=OSQP_STUCK) if (name, solver) == ("multi-obstacle", "osqp")
+    else (name, solver)
+    for name in PLANAR_SCENARIOS for solver in ("rnn", "osqp")
+] + [pytest.param(name, "proxqp", marks=pytest.mark.skipif(
+    not SLOW, reason="proxqp ≈ 70 s per 20 s run; set RNNCTL_SLOW_TESTS=1")) for name in PLANAR_SCENARIOS]
+
+
+@pytest.mark.parametrize(("name", "solver"), FULL_RUNS)
+def test_full_run(name, solver):
+    res = run(name, solver)
+    m, tr = res.metrics, res.trajectory
+    d = m["safety_distance_m"]
+    assert m["ticks"] == 20001 and tr.t.shape == (20001,)
+    assert np.all(np.isfinite(tr.q)) and np.all(np.isfinite(tr.qdot))
+    per_tick = tr.clearance.min(axis=1)
+    np.testing.assert_allclose(per_tick.min(), m["min_clearance_m"])
+    if name == "multi-obstacle":
+        # The initial state is inside d (|A3 O1| = 0.0929 m): safe from 0.5 s on.
+        assert per_tick[0] < d - SAFETY_TOL
+        assert m["min_clearance_after_0_5s_m"] >= d - SAFETY_TOL, m
+    else:
+        worst = int(np.argmin(per_tick))
+        assert per_tick[worst] >= d - SAFETY_TOL, f"clearance {per_tick[worst]:.5f} m at t = {tr.t[worst]:.3f} s"
+    assert m["tracking_error_steady_max_m"] <= STEADY_BOUND[name], m["tracking_error_steady_max_m"]
+    assert m["max_joint_limit_violation_rad"] <= 1e-9
+    assert m["max_velocity_limit_violation_rad_s"] <= 1e-9
+    robot = res.robot
+    assert np.all(tr.q <= robot.q_max + 1e-9) and np.all(tr.q >= robot.q_min - 1e-9)
+    assert np.all(np.abs(tr.qdot) <= robot.v_max + 1e-9)
+
+
+@pytest.mark.parametrize("name", ["single-obstacle", "multi-obstacle", "envelope", "moving-obstacle"])
+def test_without_avoidance_the_obstacle_is_hit(name):
+    """The obstacle rows matter: without (11d) the arm comes well inside d."""
+    res = run(name, "rnn", avoidance=False)
+    m = res.metrics
+    assert m["avoidance"] is False
+    assert m["min_clearance_m"] < m["safety_distance_m"] - 0.010, m["min_clearance_m"]
+    # And with them it does not (same solver, same scenario).
+    assert run(name, "rnn").metrics["min_clearance_after_0_5s_m"] >= m["safety_distance_m"] - SAFETY_TOL
+
+
+def _closed_loop(sc, solver, ticks):
+    robot = sc.load_robot()
+    ctrl = Controller(sc.control_problem(robot), solver, sc.control_dt)
+    q = sc.q0.astype(float).copy()
+    qs, qdots, clear = [], [], []
+    for k in range(ticks):
+        qdot = ctrl.step(q, k * sc.control_dt)
+        qs.append(q.copy())
+        qdots.append(qdot.copy())
+        clear.append(ctrl.last_qp.clearance.min())
+        q = q + sc.control_dt * qdot
+    return robot, np.array(qs), np.array(qdots), np.array(clear)
+
+
+@pytest.mark.parametrize("solver", ["rnn", "osqp", "proxqp"])
+def test_start_beyond_joint_limit_moves_back(solver):
+    data = scenario_dict("single-obstacle")
+    data["q0"] = [3.2, -1.0471976, -0.7853982, 0.0]  # joint 1 0.2 rad beyond +3 rad
+    sc = scenario_from_dict(data)
+    robot, qs, qdots, _ = _closed_loop(sc, solver, 400)
+    assert np.all(np.isfinite(qdots))
+    assert np.all(np.abs(qdots) <= robot.v_max + 1e-12)
+    outside = qs[:, 0] > robot.q_max[0]
+    assert outside[0]
+    assert np.all(qdots[outside, 0] < 0), "joint 1 must move back while beyond its limit"
+    back = int(np.argmin(outside))
+    assert not outside[back] and back * sc.control_dt <= 0.3, "joint 1 back inside within 0.3 s"
+    assert np.all(~outside[back:]), "and stays inside"
+
+
+@pytest.mark.parametrize("solver", [
+    "rnn",
+    pytest.param("osqp", marks=pytest.mark.xfail(
+        strict=True, reason="package bug: OSQP's softened QP hits max_iter (4000) and the controller "
+                            "commands θ̇ = 0 on every tick, so the arm never leaves the unsafe zone")),
+    "proxqp",
+])
+def test_start_inside_safety_distance_moves_out(solver):
+    data = scenario_dict("single-obstacle")
+    data["obstacles"] = [{"points": [[-0.05, 0.15]]}]  # 0.05 m from A1 = (0, 0.15) at q0; d = 0.1
+    sc = scenario_from_dict(data)
+    d = sc.parameters.safety_distance
+    robot, _, qdots, clear = _closed_loop(sc, solver, 400)
+    assert clear[0] == pytest.approx(0.05, abs=1e-6)
+    assert np.all(np.isfinite(qdots))
+    assert np.all(np.abs(qdots) <= robot.v_max + 1e-12)
+    inside = np.flatnonzero(clear < d - SAFETY_TOL)
+    assert inside.size and inside[-1] + 1 < clear.size, "must get out of the safety distance within 0.4 s"
+    k = inside[-1] + 1
+    assert np.all(np.diff(clear[:k + 1]) > 0), "clearance must increase at every tick while inside d"
+
+
+def test_paper_variant_runs():
+    sc = load_scenario("single-obstacle").with_overrides(duration=2.0)
+    res = simulate(sc, "rnn-paper")
+    tr = res.trajectory
+    assert res.metrics["solver"] == "rnn-paper"
+    assert tr.t.shape == (2001,)
+    for field in ("q", "qdot", "x", "clearance", "lambda1", "lambda2"):
+        assert np.all(np.isfinite(getattr(tr, field))), field
+    assert np.all(np.abs(tr.qdot) <= res.robot.v_max + 1e-12)
