@@ -53,7 +53,9 @@ def test_numbers_are_well_formed(small_run):
             for k in ("primal_residual_max", "dual_residual_max", "duality_gap_max"):
                 assert math.isfinite(r[k]) and r[k] >= 0, (r["mode"], k, r[k])
     tracking = next(r for r in same if r["mode"] == "tracking-2")
-    assert math.isfinite(tracking["error_median"])
+    assert math.isfinite(tracking["error_median"]) and tracking["error_median_feasible"] < 1e-4
+    fast_loop = next(r for r in rows if r["kind"] == "fast-tick" and r["mode"] == "closed-loop")
+    assert fast_loop["found"] and fast_loop["ticks"] == 20001 and fast_loop["min_clearance_m"] > 0
     closed = [r for r in rows if r["kind"] == "closed-loop"]
     assert all(r["found"] and r["ticks"] == 1201 and r["min_clearance_m"] > 0 for r in closed)
 

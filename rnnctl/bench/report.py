@@ -92,6 +92,10 @@ def _table(header: list[str], rows: list[list]) -> list[str]:
     return out + [""]
 
 
+def _num(x) -> float:
+    return math.nan if x == "" else float(x)
+
+
 def _label(r: dict) -> str:
     return r["solver"] if r["mode"] in ("step", "closed-loop") else f"{r['solver']} ({r['mode']})"
 
@@ -160,23 +164,28 @@ def render(rows: list[dict], plot_name: str | None, command: str = "") -> str:
                         float(np.mean([r["success_rate"] for r in rs])),
                         float(np.mean([r["accurate_rate"] for r in rs])),
                         float(np.median([r["error_median"] for r in rs])),
+                        float(np.nanmedian([_num(r["error_median_feasible"]) for r in rs])),
+                        float(np.nanmedian([_num(r["error_median_infeasible"]) for r in rs])),
                         float(np.max([r["error_max"] for r in rs]))])
     lines += [f"### Summary over {len(scen)} scenarios (shifted geometric mean, shift {SHIFT:g} µs)", ""]
     lines += _table(["solver (mode)", "scenarios", "sgm p50 [µs]", "sgm p99 [µs]", "sgm call p50 [µs]",
-                     "success", "accurate", "median error", "max error"], summary)
+                     "success", "accurate", "median error", "median error (feasible ticks)",
+                     "median error (infeasible ticks)", "max error"], summary)
     exact = [s for s in summary if s[0].split()[0] in ("daqp", "quadprog", "osqp", "proxqp", "clarabel")]
     if exact:
         fastest = min(exact, key=lambda s: s[2])
         lines += [f"Fastest exact solver: **{fastest[0]}** ({_f(fastest[2])} µs sgm p50). RNN ratios to it:", ""]
-        lines += _table(["RNN mode", "time ratio (sgm p50)", "median error"],
-                        [[s[0], s[2] / fastest[2], s[7]] for s in summary if s[0].startswith("rnn")])
+        lines += _table(["RNN mode", "time ratio (sgm p50)", "median error", "median error (feasible ticks)"],
+                        [[s[0], s[2] / fastest[2], s[7], s[8]] for s in summary if s[0].startswith("rnn")])
     lines += ["### Per scenario", ""]
     lines += _table(["scenario", "solver (mode)", "found", "p50 [µs]", "p95", "p99", "max", "call p50", "success",
-                     "infeasible", "primal res", "dual res", "gap", "err median", "err p95", "err max", "note"],
+                     "infeasible", "primal res", "dual res", "gap", "err median", "err med. feasible",
+                     "err med. infeasible", "err p95", "err max", "note"],
                     [[r["scenario"], _label(r), r["found"], r["time_p50_us"], r["time_p95_us"], r["time_p99_us"],
                       r["time_max_us"], r["call_p50_us"], r["success_rate"], r["infeasible_ticks"],
                       r["primal_residual_max"], r["dual_residual_max"], r["duality_gap_max"], r["error_median"],
-                      r["error_p95"], r["error_max"], r["error"]] for r in same])
+                      r["error_median_feasible"], r["error_median_infeasible"], r["error_p95"], r["error_max"],
+                      r["error"]] for r in same])
     if plot_name:
         lines += [f"![time vs accuracy]({plot_name})", ""]
     closed = [r for r in rows if r["kind"] == "closed-loop"]
@@ -209,9 +218,10 @@ def render(rows: list[dict], plot_name: str | None, command: str = "") -> str:
                   "assembly; for iiwa-points: DAQP `step` p50 on the same QPs). Targets: tick median ≤ 20 µs planar, "
                   "≤ 40 µs iiwa; ratio ≤ 0.5 at median error ≤ 1e-4.", ""]
         lines += _table(["scenario", "robot", "mode", "tick p50 [µs]", "tick p99", "kernel p50",
-                         "Controller('rnn') p50", "ratio", "err median", "err max"],
+                         "Controller('rnn') p50", "ratio", "err median", "err med. feasible", "err max"],
                         [[r["scenario"], r["robot"], r["mode"], r["time_p50_us"], r["time_p99_us"], r["wall_time_s"],
-                          r["call_p50_us"], r["ratio"], r["error_median"], r["error_max"]] for r in fast])
+                          r["call_p50_us"], r["ratio"], r["error_median"], r["error_median_feasible"], r["error_max"]]
+                         for r in fast])
     sims = [r for r in rows if r["kind"] == "fast-tick" and r["mode"] == "closed-loop"]
     if sims:
         lines += ["### Fast closed loop (whole scenario, `simulate_fast`; target ≤ 0.5 s for 20 s planar)", ""]

@@ -53,7 +53,7 @@ COLUMNS = [
     "success_rate", "accurate_rate", "infeasible_ticks",
     "time_p50_us", "time_p95_us", "time_p99_us", "time_max_us", "call_p50_us",
     "primal_residual_max", "dual_residual_max", "duality_gap_max", "kkt_residual_median",
-    "error_median", "error_p95", "error_max",
+    "error_median", "error_p95", "error_max", "error_median_feasible", "error_median_infeasible",
     "min_clearance_m", "tracking_error_steady_max_m", "wall_time_s", "wall_per_tick_us",
     "ratio", "solver_settings",
 ]
@@ -304,9 +304,15 @@ def _p95(x: np.ndarray) -> float:
     return math.inf if math.isnan(v) and np.isinf(x).any() else v
 
 
+def _split(err: np.ndarray, feasible: np.ndarray) -> dict:
+    """Median error on the ticks where (11) is feasible and where it is not (nan if none)."""
+    return {"error_median_feasible": float(np.median(err[feasible])) if feasible.any() else math.nan,
+            "error_median_infeasible": float(np.median(err[~feasible])) if (~feasible).any() else math.nan}
+
+
 def _run_sequence(rec: Recording, make: Callable[[], object], budget: float) -> dict:
     start = time.perf_counter()
-    times, errors, found, prim, dual, gap, infeasible = [], [], [], [], [], [], 0
+    times, errors, found, prim, dual, gap, infeasible, feasible = [], [], [], [], [], [], 0, []
     for seg, xs, feas in zip(rec.segments, rec.x_star, rec.feasible):
         runner = make()
         for i, (_, tq) in enumerate(seg):
@@ -321,6 +327,7 @@ def _run_sequence(rec: Recording, make: Callable[[], object], budget: float) -> 
             found.append(ok)
             errors.append(float(np.max(np.abs(x - xs[i]))) if ok else math.inf)
             infeasible += bool((sol.extras or {}).get("infeasible", False))
+            feasible.append(bool(feas[i]))
             if feas[i]:
                 p, d, g = _residuals(sol) if ok else (math.inf,) * 3
                 prim.append(p)
@@ -337,7 +344,7 @@ def _run_sequence(rec: Recording, make: Callable[[], object], budget: float) -> 
         "dual_residual_max": float(np.max(dual)) if dual else math.nan,
         "duality_gap_max": float(np.max(gap)) if gap else math.nan,
         "kkt_residual_median": float(np.median(kkt)),
-        "error_median": float(np.median(err)), "error_p95": _p95(err),
+        "error_median": float(np.median(err)), "error_p95": _p95(err), **_split(err, np.array(feasible)),
         "error_max": float(err.max()) if finite_err.size == err.size else math.inf,
         "wall_time_s": time.perf_counter() - start,
     }
@@ -454,10 +461,10 @@ def closed_loop_rows(rec: Recording, config: BenchConfig, progress=None) -> list
 # Fast tick and batched mode
 
 
-def fast_tick_rows(rec: Recording, same_rows: list[dict], progress=None, full: Scenario | None = None) -> list[dict]:
+def fast_tick_rows(rec: Recording, same_rows: list[dict], progress=None, full_scenario: Scenario | None = None) -> list[dict]:
     """The compiled tick on the recorded states, side by side with the reference tick.
 
-    The fast closed loop runs ``full`` (the scenario at its file's duration) if given.
+    The fast closed loop runs ``full_scenario`` (the scenario at its file's duration) if given.
     """
     from rnnctl.fast import FastController, simulate_fast
 
@@ -473,8 +480,8 @@ def fast_tick_rows(rec: Recording, same_rows: list[dict], progress=None, full: S
         if progress:
             progress(f"{sc.name} fast-tick {mode}")
         try:
-            full, kern, ref_ns, errors = [], [], [], []
-            for seg, xs in zip(rec.segments, rec.x_star):
+            full, kern, ref_ns, errors, feasible = [], [], [], [], []
+            for seg, xs, feas in zip(rec.segments, rec.x_star, rec.feasible):
                 fc = FastController(problem, st, sc.control_dt)
                 ctl = Controller(problem, make_solver("rnn", sc.control_dt, st), sc.control_dt)
                 from rnnctl.fast import kernels as fk
@@ -499,6 +506,7 @@ def fast_tick_rows(rec: Recording, same_rows: list[dict], progress=None, full: S
                         ref_ns.append(t2 - t1)
                         kern.append(t4 - t3)
                         errors.append(float(np.max(np.abs(qd - xs[i]))))
+                        feasible.append(bool(feas[i]))
             stats = _percentiles(np.array(full))
             err = np.array(errors)
             ratio = stats["time_p50_us"] / fastest["time_p50_us"] if fastest else math.nan
@@ -509,6 +517,7 @@ def fast_tick_rows(rec: Recording, same_rows: list[dict], progress=None, full: S
                 call_p50_us=float(np.median(ref_ns)) / 1e3, kkt_residual_median=math.nan,
                 error_median=float(np.median(err)), error_p95=float(np.percentile(err, 95)),
                 error_max=float(err.max()), wall_time_s=float(np.median(kern)) / 1e3, ratio=ratio,
+                **_split(err, np.array(feasible)),
                 solver_settings=json.dumps({
                     "rnn": RNN(st, sc.control_dt).describe(),
                     "time": "kinematics + assembly + RNN update (FastController.step)",
@@ -521,14 +530,14 @@ def fast_tick_rows(rec: Recording, same_rows: list[dict], progress=None, full: S
     if progress:
         progress(f"{sc.name} fast closed loop")
     try:
-        run = simulate_fast(full or sc)
+        run = simulate_fast(full_scenario or sc)
         ticks = len(run.t)
         rows.append(_row(kind="fast-tick", scenario=sc.name, robot=robot.name, solver="rnn-fast", settings="-",
                          mode="closed-loop", found=bool(np.all(np.isfinite(run.qdot))), error="", ticks=ticks,
                          min_clearance_m=float(run.min_clearance.min()), wall_time_s=run.wall_time,
                          wall_per_tick_us=run.wall_time / ticks * 1e6,
                          solver_settings=json.dumps({"rnn": RNN(sc.rnn, sc.control_dt).describe(),
-                                                     "duration_s": (full or sc).duration})))
+                                                     "duration_s": (full_scenario or sc).duration})))
     except Exception as exc:
         rows.append(_failed("fast-tick", sc.name, robot.name, "rnn-fast", "-", "closed-loop", _describe(exc)))
     return rows
@@ -681,7 +690,7 @@ def run_benchmark(config: BenchConfig, csv_path: Path, progress: Callable[[str],
         if config.closed_loop:
             rows += closed_loop_rows(rec, config, progress)
         if config.fast and _point_sets_only(scenario):
-            rows += fast_tick_rows(rec, same, progress, full=original)
+            rows += fast_tick_rows(rec, same, progress, full_scenario=original)
         write_csv(rows, csv_path)
         if advance:
             advance()
