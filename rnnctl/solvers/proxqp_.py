@@ -14,6 +14,7 @@ from proxsuite import proxqp
 from rnnctl.solvers.qp_solver import QPSolver, Workspace
 
 _BIG = 1e20  # ProxSuite takes no infinite bounds
+MAX_ITERATIONS = 300
 
 
 class _ProxQPWorkspace(Workspace):
@@ -27,6 +28,11 @@ class _ProxQPWorkspace(Workspace):
             self.qp.settings.eps_abs = eps_abs
             self.qp.settings.eps_rel = 0.0
         self.qp.settings.verbose = False
+        # Warm-started from an infeasible tick, ProxQP needs its whole default budget
+        # (10,000 iterations, ~0.1 s) to report infeasibility; feasible ticks converge in
+        # tens. Past MAX_ITERATIONS the tick is treated as infeasible and the softened QP
+        # (always feasible, same optimum when (11) is feasible) is solved instead.
+        self.qp.settings.max_iter = MAX_ITERATIONS
         self.initialised = False
 
     def _data(self, problem: qpsolvers.Problem):
