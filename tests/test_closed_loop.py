@@ -1,8 +1,9 @@
 """Closed-loop runs of the planar scenarios (paper §4.2–4.6) with the RNN and QP solvers.
 
 Each 20 s run is simulated once (module-level cache) and graded by several tests.
-Measured cost per 20 s run (2 cores): rnn ≈ 4 s, osqp ≈ 8 s, proxqp ≈ 70 s; the proxqp
-runs (≈ 9 min for all eight) therefore only run with RNNCTL_SLOW_TESTS=1.
+Measured cost per 20 s run (2 cores): rnn ≈ 4 s, osqp ≈ 9 s, proxqp ≈ 25 s. ProxQP runs the
+four geometrically distinct scenarios by default (the class-K variants differ from
+single-obstacle only in g); RNNCTL_SLOW_TESTS=1 runs all eight.
 """
 
 from __future__ import annotations
@@ -36,17 +37,11 @@ def run(name: str, solver: str, avoidance: bool = True):
     return simulate(sc, solver)
 
 
-OSQP_STUCK = pytest.mark.xfail(
-    strict=True, run=SLOW,
-    reason="package bug: from multi-obstacle's q0 (inside d) OSQP's softened QP hits max_iter on every "
-           "tick, the controller commands θ̇ = 0 and the arm stays at clearance 0.0929 m for 20 s "
-           "(≈ 130 s per run under load; runs with RNNCTL_SLOW_TESTS=1)")
-FULL_RUNS = [
-    pytest.param(name, solver, marks=OSQP_STUCK) if (name, solver) == ("multi-obstacle", "osqp")
-    else (name, solver)
-    for name in PLANAR_SCENARIOS for solver in ("rnn", "osqp")
-] + [pytest.param(name, "proxqp", marks=pytest.mark.skipif(
-    not SLOW, reason="proxqp ≈ 70 s per 20 s run; set RNNCTL_SLOW_TESTS=1")) for name in PLANAR_SCENARIOS]
+DISTINCT = ("single-obstacle", "multi-obstacle", "envelope", "moving-obstacle")
+FULL_RUNS = [(name, solver) for name in PLANAR_SCENARIOS for solver in ("rnn", "osqp")] + [
+    pytest.param(name, "proxqp", marks=pytest.mark.skipif(
+        not SLOW and name not in DISTINCT, reason="class-K variant; set RNNCTL_SLOW_TESTS=1"))
+    for name in PLANAR_SCENARIOS]
 
 
 @pytest.mark.parametrize(("name", "solver"), FULL_RUNS)
@@ -114,13 +109,7 @@ def test_start_beyond_joint_limit_moves_back(solver):
     assert np.all(~outside[back:]), "and stays inside"
 
 
-@pytest.mark.parametrize("solver", [
-    "rnn",
-    pytest.param("osqp", marks=pytest.mark.xfail(
-        strict=True, reason="package bug: OSQP's softened QP hits max_iter (4000) and the controller "
-                            "commands θ̇ = 0 on every tick, so the arm never leaves the unsafe zone")),
-    "proxqp",
-])
+@pytest.mark.parametrize("solver", ["rnn", "osqp", "proxqp"])
 def test_start_inside_safety_distance_moves_out(solver):
     data = scenario_dict("single-obstacle")
     data["obstacles"] = [{"points": [[-0.05, 0.15]]}]  # 0.05 m from A1 = (0, 0.15) at q0; d = 0.1

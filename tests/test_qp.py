@@ -75,9 +75,6 @@ def test_rnn_solve_mode_matches_exact_solvers(frozen_qps):
     assert not failures, f"{len(failures)} of {len(frozen_qps)} QPs:\n" + "\n".join(failures[:20])
 
 
-@pytest.mark.xfail(reason="package bug: a reused ProxQP workspace warm-started from the previous "
-                          "(feasible, unrelated) QP reports PROXQP_PRIMAL_INFEASIBLE on a feasible one",
-                   strict=False)
 def test_reused_proxqp_workspace_solves_every_feasible_qp(frozen_qps):
     solver = ProxQPSolver("high")
     bad = []

@@ -33,7 +33,8 @@ def _stack(problem: qpsolvers.Problem):
 
 
 class _OSQPWorkspace(Workspace):
-    def __init__(self, problem: qpsolvers.Problem, eps_abs: float | None):
+    def __init__(self, problem: qpsolvers.Problem, eps_abs: float | None, best_effort: bool = False):
+        self.best_effort = best_effort
         self.n = problem.P.shape[0]
         self.m_eq = problem.A.shape[0]
         self.m_in = 0 if problem.G is None else problem.G.shape[0]
@@ -55,8 +56,13 @@ class _OSQPWorkspace(Workspace):
         self.solver.update(q=problem.q, l=lo, u=up, Ax=M.flatten(order="F"))
         res = self.solver.solve()
         sol = qpsolvers.Solution(problem)
-        sol.found = res.info.status_val in (osqp.SolverStatus.OSQP_SOLVED,
-                                           osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+        accepted = [osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE]
+        if self.best_effort:
+            # On the softened QP (weights up to 1e9) ADMM may run out of iterations while
+            # its iterate is already close (~5e-3 rad/s seen at the multi-obstacle start);
+            # that iterate beats stopping the robot. The tick is counted infeasible anyway.
+            accepted.append(osqp.SolverStatus.OSQP_MAX_ITER_REACHED)
+        sol.found = res.info.status_val in accepted and np.all(np.isfinite(res.x))
         if sol.found:
             k, r = self.m_eq, self.m_in
             sol.x = np.array(res.x)
@@ -72,5 +78,5 @@ class OSQPSolver(QPSolver):
 
     name = "osqp"
 
-    def make_workspace(self, problem: qpsolvers.Problem) -> Workspace:
-        return _OSQPWorkspace(problem, self.eps_abs)
+    def make_workspace(self, problem: qpsolvers.Problem, kind: str) -> Workspace:
+        return _OSQPWorkspace(problem, self.eps_abs, best_effort=kind == "soft")

@@ -18,12 +18,13 @@ MAX_ITERATIONS = 300
 
 
 class _ProxQPWorkspace(Workspace):
-    def __init__(self, problem: qpsolvers.Problem, eps_abs: float | None):
+    def __init__(self, problem: qpsolvers.Problem, eps_abs: float | None, warm: bool = True):
         self.n = problem.P.shape[0]
         self.n_eq = problem.A.shape[0]
         self.n_in = 0 if problem.G is None else problem.G.shape[0]
         self.qp = proxqp.dense.QP(self.n, self.n_eq, self.n_in, True)
-        self.qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        self.qp.settings.initial_guess = (proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT if warm
+                                          else proxqp.InitialGuess.NO_INITIAL_GUESS)
         if eps_abs is not None:
             self.qp.settings.eps_abs = eps_abs
             self.qp.settings.eps_rel = 0.0
@@ -71,5 +72,17 @@ class ProxQPSolver(QPSolver):
 
     name = "proxqp"
 
-    def make_workspace(self, problem: qpsolvers.Problem) -> Workspace:
-        return _ProxQPWorkspace(problem, self.eps_abs)
+    def make_workspace(self, problem: qpsolvers.Problem, kind: str) -> Workspace:
+        return _ProxQPWorkspace(problem, self.eps_abs, warm=kind != "hard-cold")
+
+    def solve_hard(self, problem: qpsolvers.Problem) -> qpsolvers.Solution:
+        """QP (11); a warm-started "infeasible" verdict is checked again from a cold start.
+
+        From a poor warm start (the previous tick's QP far from this one) ProxQP can
+        declare a feasible QP primal infeasible within a few iterations; a cold start
+        (a handful of iterations on a truly infeasible QP) settles it.
+        """
+        sol = super().solve_hard(problem)
+        if not sol.found and self.last_feasible:
+            sol = self._workspace(problem, "hard-cold").solve(problem)
+        return sol

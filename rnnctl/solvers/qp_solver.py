@@ -51,26 +51,32 @@ class QPSolver(Solver):
 
     def reset(self) -> None:
         self._workspaces: dict[tuple, Workspace] = {}
+        self.last_feasible = True
 
     def describe(self) -> dict:
         return {"name": self.name, "settings": self.settings, "eps_abs": self.eps_abs,
                 "feasibility_tolerance": self.feasibility_tolerance}
 
     @abstractmethod
-    def make_workspace(self, problem: qpsolvers.Problem) -> Workspace:
-        """A new workspace for problems shaped like ``problem``."""
+    def make_workspace(self, problem: qpsolvers.Problem, kind: str) -> Workspace:
+        """A new workspace for problems shaped like ``problem``.
+
+        ``kind`` is ``"hard"`` (QP (11), warm-started), ``"hard-cold"`` (QP (11) right
+        after an infeasible tick, where the previous iterate is no useful guess) or
+        ``"soft"`` (the softened QP).
+        """
 
     def _workspace(self, problem: qpsolvers.Problem, kind: str) -> Workspace:
         G = problem.G
         key = (kind, problem.P.shape[0], problem.A.shape[0], 0 if G is None else G.shape[0])
         ws = self._workspaces.get(key)
         if ws is None:
-            ws = self._workspaces[key] = self.make_workspace(problem)
+            ws = self._workspaces[key] = self.make_workspace(problem, kind)
         return ws
 
     def solve_hard(self, problem: qpsolvers.Problem) -> qpsolvers.Solution:
-        """Solve QP (11) as posed."""
-        return self._workspace(problem, "hard").solve(problem)
+        """Solve QP (11) as posed (cold-started right after an infeasible tick)."""
+        return self._workspace(problem, "hard" if self.last_feasible else "hard-cold").solve(problem)
 
     def step(self, problem: qpsolvers.Problem) -> qpsolvers.Solution:
         start = time.perf_counter()
@@ -84,6 +90,7 @@ class QPSolver(Solver):
                 # Never leave the robot without a command: stop inside the box.
                 sol.x = np.clip(np.zeros(problem.P.shape[0]), problem.lb, problem.ub)
                 sol.found = False
+        self.last_feasible = feasible
         sol.extras = {**(sol.extras or {}), "infeasible": not feasible}
         sol.solve_time = time.perf_counter() - start
         return sol

@@ -42,5 +42,5 @@ class QpsolversBackend(QPSolver):
         self.backend = backend
         super().__init__(settings, feasibility_tolerance)
 
-    def make_workspace(self, problem: qpsolvers.Problem) -> Workspace:
+    def make_workspace(self, problem: qpsolvers.Problem, kind: str) -> Workspace:
         return _QpsolversWorkspace(self.backend, self.eps_abs)
