@@ -99,7 +99,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``rnnctl`` command."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, or a usage error already printed as one line
+        return int(exc.code or 0) if isinstance(exc.code, int) or exc.code is None else 2
     try:
         return int(args.func(args) or 0)
     except RnnctlError as exc:

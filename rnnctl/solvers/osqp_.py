@@ -54,7 +54,7 @@ class _OSQPWorkspace(Workspace):
         M, lo, up = _stack(problem)
         # P is the same on every tick of a workspace (I, or the softening weights).
         self.solver.update(q=problem.q, l=lo, u=up, Ax=M.flatten(order="F"))
-        res = self.solver.solve()
+        res = self.solver.solve(raise_error=False)
         sol = qpsolvers.Solution(problem)
         accepted = [osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE]
         if self.best_effort:
