@@ -96,6 +96,8 @@ def _argv(args: argparse.Namespace) -> list[str]:
         out.append("--no-fast")
     if args.batch != 1000:
         out += ["--batch", str(args.batch)]
+    if args.timeout != 300.0:
+        out += ["--timeout", f"{args.timeout:g}"]
     return out
 
 

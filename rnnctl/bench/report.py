@@ -114,11 +114,12 @@ def plot(rows: list[dict], path: Path) -> Path | None:
     groups = defaultdict(list)
     for r in same:
         groups[_label(r)].append(r)
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig, ax = plt.subplots(figsize=(8, 5))
+    colors = plt.get_cmap("tab20").colors
     for i, (label, rs) in enumerate(sorted(groups.items())):
         err = np.array([max(r["error_median"], 1e-17) for r in rs])
         t = np.array([r["time_p50_us"] for r in rs])
-        ax.scatter(t, err, label=label, marker="os^vD<>ph*"[i % 10], s=28)
+        ax.scatter(t, err, label=label, marker="os^vD<>ph*XP8"[i % 13], s=30, color=colors[(2 * i) % 20 + (i >= 10)])
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("per-tick time, median [µs]")
@@ -269,4 +270,7 @@ def write_report(csv_path: Path, md_path: Path, command: str = "") -> Path:
 if __name__ == "__main__":
     import sys
 
-    write_report(Path(sys.argv[1]), Path(sys.argv[2]) if len(sys.argv) > 2 else Path(sys.argv[1]).with_name("report.md"))
+    # python -m rnnctl.bench.report RESULTS.csv [REPORT.md [COMMAND]]
+    csv_arg = Path(sys.argv[1])
+    md_arg = Path(sys.argv[2]) if len(sys.argv) > 2 else csv_arg.with_name("report.md")
+    write_report(csv_arg, md_arg, command=sys.argv[3] if len(sys.argv) > 3 else "")
