@@ -15,10 +15,12 @@ from rnnctl.solvers.qp_solver import QPSolver, Workspace
 
 _BIG = 1e20  # ProxSuite takes no infinite bounds
 MAX_ITERATIONS = 300
+SOFT_MAX_ITERATIONS = 100_000
 
 
 class _ProxQPWorkspace(Workspace):
-    def __init__(self, problem: qpsolvers.Problem, eps_abs: float | None, warm: bool = True):
+    def __init__(self, problem: qpsolvers.Problem, eps_abs: float | None, warm: bool = True,
+                 max_iter: int = MAX_ITERATIONS):
         self.n = problem.P.shape[0]
         self.n_eq = problem.A.shape[0]
         self.n_in = 0 if problem.G is None else problem.G.shape[0]
@@ -33,7 +35,7 @@ class _ProxQPWorkspace(Workspace):
         # (10,000 iterations, ~0.1 s) to report infeasibility; feasible ticks converge in
         # tens. Past MAX_ITERATIONS the tick is treated as infeasible and the softened QP
         # (always feasible, same optimum when (11) is feasible) is solved instead.
-        self.qp.settings.max_iter = MAX_ITERATIONS
+        self.qp.settings.max_iter = max_iter
         self.initialised = False
 
     def _data(self, problem: qpsolvers.Problem):
@@ -73,7 +75,10 @@ class ProxQPSolver(QPSolver):
     name = "proxqp"
 
     def make_workspace(self, problem: qpsolvers.Problem, kind: str) -> Workspace:
-        return _ProxQPWorkspace(problem, self.eps_abs, warm=kind != "hard-cold")
+        # The softened QP (weights 1e6, 1e9) is always feasible but ill-conditioned: it
+        # gets a large budget (≈10,000 iterations seen from inside the safety distance).
+        budget = SOFT_MAX_ITERATIONS if kind == "soft" else MAX_ITERATIONS
+        return _ProxQPWorkspace(problem, self.eps_abs, warm=kind != "hard-cold", max_iter=budget)
 
     def solve_hard(self, problem: qpsolvers.Problem) -> qpsolvers.Solution:
         """QP (11); a warm-started "infeasible" verdict is checked again from a cold start.
