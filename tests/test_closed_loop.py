@@ -1,15 +1,12 @@
 """Closed-loop runs of the planar scenarios (paper §4.2–4.6) with the RNN and QP solvers.
 
 Each 20 s run is simulated once (module-level cache) and graded by several tests.
-Measured cost per 20 s run (2 cores): rnn ≈ 4 s, osqp ≈ 9 s, proxqp ≈ 25 s. ProxQP runs the
-four geometrically distinct scenarios by default (the class-K variants differ from
-single-obstacle only in g); RNNCTL_SLOW_TESTS=1 runs all eight.
+Measured cost per 20 s run (2 cores): rnn ≈ 4 s, osqp ≈ 7–13 s, proxqp ≈ 5–7 s.
 """
 
 from __future__ import annotations
 
 import functools
-import os
 
 import numpy as np
 import pytest
@@ -19,7 +16,6 @@ from rnnctl.controller import Controller
 from rnnctl.scenario import load_scenario
 from rnnctl.sim import simulate
 
-SLOW = os.environ.get("RNNCTL_SLOW_TESTS", "") not in ("", "0")
 #: Bound on max tracking error for t ≥ 10 s, in [m].
 STEADY_BOUND = {
     "single-obstacle": 1e-4, "class-k-linear": 1e-4, "class-k-quadratic": 1e-4,
@@ -37,11 +33,7 @@ def run(name: str, solver: str, avoidance: bool = True):
     return simulate(sc, solver)
 
 
-DISTINCT = ("single-obstacle", "multi-obstacle", "envelope", "moving-obstacle")
-FULL_RUNS = [(name, solver) for name in PLANAR_SCENARIOS for solver in ("rnn", "osqp")] + [
-    pytest.param(name, "proxqp", marks=pytest.mark.skipif(
-        not SLOW and name not in DISTINCT, reason="class-K variant; set RNNCTL_SLOW_TESTS=1"))
-    for name in PLANAR_SCENARIOS]
+FULL_RUNS = [(name, solver) for name in PLANAR_SCENARIOS for solver in ("rnn", "osqp", "proxqp")]
 
 
 @pytest.mark.parametrize(("name", "solver"), FULL_RUNS)
