@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from rnnctl import Circle, ControlProblem, Controller, PointSet, load_robot
+from rnnctl import Circle, Controller, ControlProblem, PointSet, load_robot
 
 robot = load_robot("planar4")  # Pinocchio model + critical points A1…A7
 problem = ControlProblem(robot, [PointSet([[-0.1, 0.2]])], Circle([0.4, 0.4], 0.1, 0.5))
@@ -14,5 +14,7 @@ for k in range(12000):  # 12 s at 1 kHz
     q = q + 1e-3 * qdot  # your robot would integrate this
 
 tick = controller.last_qp
-print(f"tracking error {np.linalg.norm(tick.xd - tick.kinematics.x):.1e} m, "
-      f"clearance {tick.clearance.min():.4f} m")
+print(
+    f"tracking error {np.linalg.norm(tick.xd - tick.kinematics.x):.1e} m, "
+    f"clearance {tick.clearance.min():.4f} m"
+)

@@ -43,19 +43,31 @@ def _cmd_simulate(args) -> int:
     scenario = load_scenario(args.scenario)
     scenario = scenario.with_overrides(duration=args.duration, avoidance=False if args.no_avoidance else None)
     result = simulate(scenario, args.solver, settings=args.settings)
-    out = Path(args.out) if args.out else Path("out") / (
-        f"{scenario.name}-{result.metrics['solver']}" + ("-noavoid" if args.no_avoidance else ""))
+    out = (
+        Path(args.out)
+        if args.out
+        else Path("out")
+        / (f"{scenario.name}-{result.metrics['solver']}" + ("-noavoid" if args.no_avoidance else ""))
+    )
     write_run(result, out, figures=not args.no_figures)
     m = result.metrics
     d = m["safety_distance_m"]
-    print(f"{m['scenario']} [{m['solver']}{'' if m['avoidance'] else ', no avoidance'}]: "
-          f"{m['ticks']} ticks in {m['wall_time_s']:.2f} s wall")
-    print(f"  min clearance {m['min_clearance_m']:.4f} m at t = {m['min_clearance_time_s']:.3f} s (d = {d} m)")
-    print(f"  tracking error final {m['tracking_error_final_m']:.2e} m, "
-          f"steady max (t >= {m['steady_after_s']:g} s) {m['tracking_error_steady_max_m']:.2e} m")
-    print(f"  infeasible ticks {m['infeasible_ticks']}, joint-limit violation "
-          f"{m['max_joint_limit_violation_rad']:.1e} rad, velocity violation "
-          f"{m['max_velocity_limit_violation_rad_s']:.1e} rad/s")
+    print(
+        f"{m['scenario']} [{m['solver']}{'' if m['avoidance'] else ', no avoidance'}]: "
+        f"{m['ticks']} ticks in {m['wall_time_s']:.2f} s wall"
+    )
+    print(
+        f"  min clearance {m['min_clearance_m']:.4f} m at t = {m['min_clearance_time_s']:.3f} s (d = {d} m)"
+    )
+    print(
+        f"  tracking error final {m['tracking_error_final_m']:.2e} m, "
+        f"steady max (t >= {m['steady_after_s']:g} s) {m['tracking_error_steady_max_m']:.2e} m"
+    )
+    print(
+        f"  infeasible ticks {m['infeasible_ticks']}, joint-limit violation "
+        f"{m['max_joint_limit_violation_rad']:.1e} rad, velocity violation "
+        f"{m['max_velocity_limit_violation_rad_s']:.1e} rad/s"
+    )
     print(f"  results in {out}/")
     return 0
 
@@ -76,13 +88,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_list)
     p = sub.add_parser("simulate", help="run a scenario in closed loop and write its results")
     p.add_argument("scenario", metavar="NAME_OR_FILE", help="shipped scenario name or path of a .toml file")
-    p.add_argument("--solver", default="rnn", choices=available_solvers(),
-                   help="rnn (default), rnn-paper (the paper's (15) as written), osqp, proxqp, …")
+    p.add_argument(
+        "--solver",
+        default="rnn",
+        choices=available_solvers(),
+        help="rnn (default), rnn-paper (the paper's (15) as written), osqp, proxqp, …",
+    )
     p.add_argument("--no-avoidance", action="store_true", help="drop the obstacle rows (11d)")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="override the duration [s]")
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default out/NAME-SOLVER)")
-    p.add_argument("--settings", default="high", choices=("default", "high"),
-                   help="accuracy preset of QP solvers (default: high)")
+    p.add_argument(
+        "--settings",
+        default="high",
+        choices=("default", "high"),
+        help="accuracy preset of QP solvers (default: high)",
+    )
     p.add_argument("--no-figures", action="store_true", help="write metrics.json and trajectory.npz only")
     p.set_defaults(func=_cmd_simulate)
     try:

@@ -19,9 +19,19 @@ from rnnctl.scenario import load_scenario, shipped_scenarios
 from rnnctl.sim import simulate
 from rnnctl.sim.output import write_run
 
-COLUMNS = ("scenario", "solver", "avoidance", "min_clearance_m", "min_clearance_after_0_5s_m",
-           "tracking_error_steady_max_m", "infeasible_ticks", "max_joint_limit_violation_rad",
-           "max_velocity_limit_violation_rad_s", "wall_time_s", "tick_time_median_us")
+COLUMNS = (
+    "scenario",
+    "solver",
+    "avoidance",
+    "min_clearance_m",
+    "min_clearance_after_0_5s_m",
+    "tracking_error_steady_max_m",
+    "infeasible_ticks",
+    "max_joint_limit_violation_rad",
+    "max_velocity_limit_violation_rad_s",
+    "wall_time_s",
+    "tick_time_median_us",
+)
 
 
 def planar_scenarios() -> list[str]:
@@ -31,15 +41,18 @@ def planar_scenarios() -> list[str]:
 
 def summary_markdown(rows: list[dict]) -> str:
     """The summary table as Markdown."""
-    head = ("| scenario | solver | min clearance [m] | after 0.5 s [m] | steady error [m] | infeasible ticks "
-            "| wall [s] | tick median [µs] |")
+    head = (
+        "| scenario | solver | min clearance [m] | after 0.5 s [m] | steady error [m] | infeasible ticks "
+        "| wall [s] | tick median [µs] |"
+    )
     lines = [head, "|" + "---|" * 8]
     for r in rows:
         lines.append(
             f"| {r['scenario']}{'' if r['avoidance'] else ' (no avoidance)'} | {r['solver']} | "
             f"{r['min_clearance_m']:.4f} | {r['min_clearance_after_0_5s_m']:.4f} | "
             f"{r['tracking_error_steady_max_m']:.1e} | {r['infeasible_ticks']} | {r['wall_time_s']:.2f} | "
-            f"{r['tick_time_median_us']:.0f} |")
+            f"{r['tick_time_median_us']:.0f} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -48,8 +61,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="out")
     parser.add_argument("--solvers", nargs="+", default=["rnn", "osqp", "proxqp"])
     parser.add_argument("--scenarios", nargs="+", default=None, help="default: every planar scenario")
-    parser.add_argument("--no-avoidance-too", action="store_true",
-                        help="also run each scenario without the obstacle rows (rnn only)")
+    parser.add_argument(
+        "--no-avoidance-too",
+        action="store_true",
+        help="also run each scenario without the obstacle rows (rnn only)",
+    )
     args = parser.parse_args(argv)
     out = Path(args.out)
     rows = []
@@ -64,8 +80,11 @@ def main(argv: list[str] | None = None) -> int:
             write_run(result, out / f"{name}-{result.metrics['solver']}{'' if avoid else '-noavoid'}")
             rows.append({k: result.metrics[k] for k in COLUMNS})
             r = rows[-1]
-            print(f"{name:20s} {r['solver']:9s} clearance {r['min_clearance_m']:.4f} m  steady error "
-                  f"{r['tracking_error_steady_max_m']:.1e} m  wall {r['wall_time_s']:.2f} s", flush=True)
+            print(
+                f"{name:20s} {r['solver']:9s} clearance {r['min_clearance_m']:.4f} m  steady error "
+                f"{r['tracking_error_steady_max_m']:.1e} m  wall {r['wall_time_s']:.2f} s",
+                flush=True,
+            )
     except RnnctlError as exc:
         print(f"rnnctl.demo: error: {exc}", file=sys.stderr)
         return 2

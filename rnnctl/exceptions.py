@@ -39,8 +39,7 @@ class UnknownScenario(RnnctlError):
         self.name = name
         self.available = sorted(available)
         super().__init__(
-            f"unknown scenario {name!r}: not a file, and not one of "
-            + ", ".join(self.available)
+            f"unknown scenario {name!r}: not a file, and not one of " + ", ".join(self.available)
         )
 
 
@@ -56,8 +55,7 @@ class InvalidFrame(RobotModelError):
         self.valid = sorted(valid)
         prefix = f"{context}: " if context else ""
         super().__init__(
-            f"{prefix}frame {frame!r} does not exist in the model; valid frames: "
-            + ", ".join(self.valid)
+            f"{prefix}frame {frame!r} does not exist in the model; valid frames: " + ", ".join(self.valid)
         )
 
 

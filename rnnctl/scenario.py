@@ -99,13 +99,24 @@ class _Reader:
 
     def matrix(self, key: str, columns: tuple[int, ...]):
         value = self._raw(key, _REQUIRED)
-        ok = (isinstance(value, list) and value and all(isinstance(r, list) for r in value)
-              and len({len(r) for r in value}) == 1 and len(value[0]) in columns
-              and all(isinstance(v, _NUMBER) and not isinstance(v, bool) and math.isfinite(v)
-                      for r in value for v in r))
+        ok = (
+            isinstance(value, list)
+            and value
+            and all(isinstance(r, list) for r in value)
+            and len({len(r) for r in value}) == 1
+            and len(value[0]) in columns
+            and all(
+                isinstance(v, _NUMBER) and not isinstance(v, bool) and math.isfinite(v)
+                for r in value
+                for v in r
+            )
+        )
         if not ok:
-            raise self.error(key, f"expected a non-empty list of points, each of {' or '.join(map(str, columns))} "
-                                  f"numbers, got {value!r}")
+            raise self.error(
+                key,
+                f"expected a non-empty list of points, each of {' or '.join(map(str, columns))} "
+                f"numbers, got {value!r}",
+            )
         return np.array(value, dtype=float)
 
     def sub(self, key: str) -> _Reader:
@@ -116,7 +127,9 @@ class _Reader:
         unknown = set(self.table) - self.used - set(extra_allowed)
         if unknown:
             key = sorted(unknown)[0]
-            raise self.error(key, f"unknown key; expected one of {', '.join(sorted(self.used | set(extra_allowed)))}")
+            raise self.error(
+                key, f"unknown key; expected one of {', '.join(sorted(self.used | set(extra_allowed)))}"
+            )
 
 
 _REQUIRED = object()
@@ -132,8 +145,11 @@ def _points_obstacle(r: _Reader) -> Obstacle:
 
 
 def _sphere_obstacle(r: _Reader) -> Obstacle:
-    return Sphere(r.vector("center", _REQUIRED, 3), r.number("radius", _REQUIRED, positive=True),
-                  r.vector("velocity", None, 3))
+    return Sphere(
+        r.vector("center", _REQUIRED, 3),
+        r.number("radius", _REQUIRED, positive=True),
+        r.vector("velocity", None, 3),
+    )
 
 
 def _cylinder_obstacle(r: _Reader) -> Obstacle:
@@ -187,7 +203,9 @@ class Scenario:
         s = self
         if duration is not None:
             if not (math.isfinite(duration) and duration > 0):
-                raise ScenarioError(self.source, f"duration must be positive [s], got {duration!r}", "duration")
+                raise ScenarioError(
+                    self.source, f"duration must be positive [s], got {duration!r}", "duration"
+                )
             s = replace(s, duration=float(duration))
         if avoidance is not None:
             s = replace(s, parameters=replace(s.parameters, avoidance=avoidance))
@@ -201,8 +219,9 @@ class Scenario:
             name = str(base / name)
         robot = load_robot(name)
         if self.q0.shape != (robot.n,):
-            raise ScenarioError(self.source, f"expected {robot.n} joint angles for {robot.name}, got "
-                                f"{self.q0.tolist()}", "q0")
+            raise ScenarioError(
+                self.source, f"expected {robot.n} joint angles for {robot.name}, got {self.q0.tolist()}", "q0"
+            )
         return robot
 
     def control_problem(self, robot: Robot | None = None) -> ControlProblem:
@@ -229,8 +248,13 @@ def _target(r: _Reader) -> Target:
             t = FixedPoint(r.vector("point", _REQUIRED, (2, 3)))
         else:
             axes = r._raw("axes", None)
-            t = Circle(r.vector("center", _REQUIRED, (2, 3)), r.number("radius", _REQUIRED, positive=True),
-                       r.number("angular_velocity", _REQUIRED), r.number("phase", 0.0), axes)
+            t = Circle(
+                r.vector("center", _REQUIRED, (2, 3)),
+                r.number("radius", _REQUIRED, positive=True),
+                r.number("angular_velocity", _REQUIRED),
+                r.number("phase", 0.0),
+                axes,
+            )
     except ScenarioError:
         raise
     except RnnctlError as exc:
@@ -271,8 +295,9 @@ def parse_scenario(data: Mapping[str, Any], source: str) -> Scenario:
         tracking_leak=c.number("tracking_leak", base.tracking_leak, nonnegative=True),
         safety_leak=c.number("safety_leak", base.safety_leak, nonnegative=True),
         implicit_scale=c.number("implicit_scale", base.implicit_scale, nonnegative=True),
-        infeasibility_tolerance=c.number("infeasibility_tolerance", base.infeasibility_tolerance,
-                                         nonnegative=True),
+        infeasibility_tolerance=c.number(
+            "infeasibility_tolerance", base.infeasibility_tolerance, nonnegative=True
+        ),
     )
     c.finish()
 
@@ -295,10 +320,23 @@ def parse_scenario(data: Mapping[str, Any], source: str) -> Scenario:
     r.finish()
     for i, ob in enumerate(obstacles):
         if ob.dim != target.dim:
-            raise ScenarioError(source, f"obstacle has dimension {ob.dim} but the target has {target.dim}",
-                                f"obstacles[{i}]")
-    return Scenario(name, robot, duration, control_dt, q0, params, rnn, target, tuple(obstacles),
-                    steady_after, source, description)
+            raise ScenarioError(
+                source, f"obstacle has dimension {ob.dim} but the target has {target.dim}", f"obstacles[{i}]"
+            )
+    return Scenario(
+        name,
+        robot,
+        duration,
+        control_dt,
+        q0,
+        params,
+        rnn,
+        target,
+        tuple(obstacles),
+        steady_after,
+        source,
+        description,
+    )
 
 
 def scenarios_dir() -> Path:

@@ -16,8 +16,17 @@ from rnnctl.bench.runner import COLUMNS, BenchConfig, run_benchmark, write_csv
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("bench")
-    config = BenchConfig(scenarios=["single-obstacle"], solvers=["rnn", "daqp"], duration=1.2, window=150,
-                         windows=2, warmup=10, batch=4, iiwa_duration=0.1, timeout=120.0)
+    config = BenchConfig(
+        scenarios=["single-obstacle"],
+        solvers=["rnn", "daqp"],
+        duration=1.2,
+        window=150,
+        windows=2,
+        warmup=10,
+        batch=4,
+        iiwa_duration=0.1,
+        timeout=120.0,
+    )
     rows = run_benchmark(config, out / "results.csv")
     return out, rows
 
@@ -30,10 +39,18 @@ def test_csv_has_expected_rows(small_run):
         on_disk = list(reader)
     assert len(on_disk) == len(rows)
     keys = {(r["kind"], r["solver"], r["mode"]) for r in on_disk}
-    for expected in [("same-qp", "rnn", "tracking-1"), ("same-qp", "rnn", "tracking-2"), ("same-qp", "rnn", "solve"),
-                     ("same-qp", "daqp", "step"), ("same-qp", "daqp", "raw"), ("closed-loop", "rnn", "closed-loop"),
-                     ("closed-loop", "daqp", "closed-loop"), ("fast-tick", "rnn-fast", "tracking-1"),
-                     ("fast-tick", "rnn-fast", "closed-loop"), ("batched", "rnn-fast", "tracking-1")]:
+    for expected in [
+        ("same-qp", "rnn", "tracking-1"),
+        ("same-qp", "rnn", "tracking-2"),
+        ("same-qp", "rnn", "solve"),
+        ("same-qp", "daqp", "step"),
+        ("same-qp", "daqp", "raw"),
+        ("closed-loop", "rnn", "closed-loop"),
+        ("closed-loop", "daqp", "closed-loop"),
+        ("fast-tick", "rnn-fast", "tracking-1"),
+        ("fast-tick", "rnn-fast", "closed-loop"),
+        ("batched", "rnn-fast", "tracking-1"),
+    ]:
         assert expected in keys, expected
     assert not (out / "results.csv.tmp").exists()
 

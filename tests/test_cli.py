@@ -17,9 +17,20 @@ from rnnctl.scenario import shipped_scenarios
 from rnnctl.sim.plots import FIGURES
 
 METRIC_KEYS = {
-    "scenario", "solver", "duration_s", "control_dt_s", "ticks", "safety_distance_m", "min_clearance_m",
-    "min_clearance_time_s", "tracking_error_final_m", "tracking_error_steady_max_m", "infeasible_ticks",
-    "max_joint_limit_violation_rad", "max_velocity_limit_violation_rad_s", "wall_time_s",
+    "scenario",
+    "solver",
+    "duration_s",
+    "control_dt_s",
+    "ticks",
+    "safety_distance_m",
+    "min_clearance_m",
+    "min_clearance_time_s",
+    "tracking_error_final_m",
+    "tracking_error_steady_max_m",
+    "infeasible_ticks",
+    "max_joint_limit_violation_rad",
+    "max_velocity_limit_violation_rad_s",
+    "wall_time_s",
 }
 
 
@@ -133,7 +144,9 @@ def test_unknown_scenario_name(tmp_path, capsys):
 
 
 def test_unknown_solver(tmp_path, capsys):
-    assert _call(["simulate", "single-obstacle", "--solver", "nosuchsolver", "--out", str(tmp_path / "o")]) == 2
+    assert (
+        _call(["simulate", "single-obstacle", "--solver", "nosuchsolver", "--out", str(tmp_path / "o")]) == 2
+    )
     _one_error_line(capsys, "nosuchsolver")
 
 
@@ -146,10 +159,13 @@ def test_console_script_from_any_directory(tmp_path):
     exe = Path(sys.executable).with_name("rnnctl")
     assert exe.is_file(), exe
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    proc = subprocess.run([str(exe), "list"], cwd=tmp_path, capture_output=True, text=True, timeout=120, env=env)
+    proc = subprocess.run(
+        [str(exe), "list"], cwd=tmp_path, capture_output=True, text=True, timeout=120, env=env
+    )
     assert proc.returncode == 0, proc.stderr
     assert "single-obstacle" in proc.stdout and "planar4" in proc.stdout
-    proc = subprocess.run([str(exe), "simulate", "nope"], cwd=tmp_path, capture_output=True, text=True,
-                          timeout=120, env=env)
+    proc = subprocess.run(
+        [str(exe), "simulate", "nope"], cwd=tmp_path, capture_output=True, text=True, timeout=120, env=env
+    )
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1

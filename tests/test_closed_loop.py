@@ -10,17 +10,22 @@ import functools
 
 import numpy as np
 import pytest
-
 from helpers import PLANAR_SCENARIOS, scenario_dict, scenario_from_dict
+
 from rnnctl.controller import Controller
 from rnnctl.scenario import load_scenario
 from rnnctl.sim import simulate
 
 #: Bound on max tracking error for t ≥ 10 s, in [m].
 STEADY_BOUND = {
-    "single-obstacle": 1e-4, "class-k-linear": 1e-4, "class-k-quadratic": 1e-4,
-    "class-k-tanh10": 1e-4, "class-k-tanh5": 1e-4,
-    "multi-obstacle": 1e-3, "envelope": 1e-3, "moving-obstacle": 5e-4,
+    "single-obstacle": 1e-4,
+    "class-k-linear": 1e-4,
+    "class-k-quadratic": 1e-4,
+    "class-k-tanh10": 1e-4,
+    "class-k-tanh5": 1e-4,
+    "multi-obstacle": 1e-3,
+    "envelope": 1e-3,
+    "moving-obstacle": 5e-4,
 }
 SAFETY_TOL = 1e-3  # [m]
 
@@ -51,7 +56,9 @@ def test_full_run(name, solver):
         assert m["min_clearance_after_0_5s_m"] >= d - SAFETY_TOL, m
     else:
         worst = int(np.argmin(per_tick))
-        assert per_tick[worst] >= d - SAFETY_TOL, f"clearance {per_tick[worst]:.5f} m at t = {tr.t[worst]:.3f} s"
+        assert per_tick[worst] >= d - SAFETY_TOL, (
+            f"clearance {per_tick[worst]:.5f} m at t = {tr.t[worst]:.3f} s"
+        )
     assert m["tracking_error_steady_max_m"] <= STEADY_BOUND[name], m["tracking_error_steady_max_m"]
     assert m["max_joint_limit_violation_rad"] <= 1e-9
     assert m["max_velocity_limit_violation_rad_s"] <= 1e-9
@@ -114,7 +121,7 @@ def test_start_inside_safety_distance_moves_out(solver):
     inside = np.flatnonzero(clear < d - SAFETY_TOL)
     assert inside.size and inside[-1] + 1 < clear.size, "must get out of the safety distance within 0.4 s"
     k = inside[-1] + 1
-    assert np.all(np.diff(clear[:k + 1]) > 0), "clearance must increase at every tick while inside d"
+    assert np.all(np.diff(clear[: k + 1]) > 0), "clearance must increase at every tick while inside d"
 
 
 def test_paper_variant_runs():

@@ -16,8 +16,14 @@ from rnnctl.solvers.rnn import RNNSettings
 # commands agree to round-off. tanh and sigmoid go through numba's libm instead of numpy's
 # SIMD exp/tanh (1 ulp apart in B); on infeasible ticks the multipliers reach 1/μ1 = 1e6,
 # which scales that ulp up to ~1e-7 in θ̇.
-CASES = [("single-obstacle", 1e-12), ("envelope", 1e-12), ("moving-obstacle", 1e-12),
-         ("class-k-quadratic", 1e-12), ("class-k-tanh5", 1e-6), ("multi-obstacle", 1e-6)]
+CASES = [
+    ("single-obstacle", 1e-12),
+    ("envelope", 1e-12),
+    ("moving-obstacle", 1e-12),
+    ("class-k-quadratic", 1e-12),
+    ("class-k-tanh5", 1e-6),
+    ("multi-obstacle", 1e-6),
+]
 
 
 def _compare(name: str, ticks: int, settings: RNNSettings | None = None) -> float:
@@ -66,7 +72,9 @@ def test_batched_equals_unbatched():
     gains = np.linspace(4.0, 12.0, N)
     dsafe = np.linspace(0.05, 0.15, N)
     kgain = np.linspace(100.0, 300.0, N)
-    batch = BatchedFastController(problem, N, s.rnn, dt, gain=gains, safety_distance=dsafe, class_k_gain=kgain)
+    batch = BatchedFastController(
+        problem, N, s.rnn, dt, gain=gains, safety_distance=dsafe, class_k_gain=kgain
+    )
     singles = []
     for i in range(N):
         from dataclasses import replace
@@ -74,10 +82,17 @@ def test_batched_equals_unbatched():
         from rnnctl.qp.class_k import ClassK
         from rnnctl.qp.problem import ControlProblem
 
-        params = replace(problem.parameters, gain=float(gains[i]), safety_distance=float(dsafe[i]),
-                         class_k=ClassK.of_kind("sigmoid", float(kgain[i])))
-        singles.append(FastController(ControlProblem(problem.robot, problem.obstacles, problem.target, params),
-                                      s.rnn, dt))
+        params = replace(
+            problem.parameters,
+            gain=float(gains[i]),
+            safety_distance=float(dsafe[i]),
+            class_k=ClassK.of_kind("sigmoid", float(kgain[i])),
+        )
+        singles.append(
+            FastController(
+                ControlProblem(problem.robot, problem.obstacles, problem.target, params), s.rnn, dt
+            )
+        )
     q = s.q0 + 0.05 * rng.standard_normal((N, s.q0.size))
     for k in range(300):
         qd = batch.step(q, k * dt).copy()

@@ -47,15 +47,15 @@ def problems(closed_loop):
         q = np.clip(traj.q[k] + rng.uniform(-spread, spread, robot.n), robot.q_min, robot.q_max)
         t = float(traj.t[k])
         tick = builder.build(q, t)
-        if tick.clearance.min() <= 0.0:             # collision: not a state the controller is in
+        if tick.clearance.min() <= 0.0:  # collision: not a state the controller is in
             continue
         x = qpsolvers.solve_problem(tick.problem, "daqp")
         if not x.found or x.x is None or x.primal_residual() > 1e-8:
-            continue                                 # infeasible QP (11): skipped
+            continue  # infeasible QP (11): skipped
         active = tick.problem.G is not None and bool(np.any(tick.problem.G @ x.x >= tick.problem.h - 1e-8))
         out.append((tick.problem, active))
     assert len(out) == N_PROBLEMS, f"only {len(out)} feasible problems in {tried} draws"
-    assert sum(active for _, active in out) >= 5     # some with an obstacle row active
+    assert sum(active for _, active in out) >= 5  # some with an obstacle row active
     return [p for p, _ in out]
 
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import qpsolvers
-
 from helpers import planar_problems, random_q
+
 from rnnctl.exceptions import InvalidClassK
 from rnnctl.qp import ClassK
 from rnnctl.qp.class_k import KINDS
@@ -119,6 +119,7 @@ def test_no_avoidance_drops_obstacle_rows(problems):
 
 # ---------------------------------------------------------------- (11c) joint-limit bounds
 
+
 def _bounds(q, alpha=8.0):
     n = q.size
     return velocity_bounds(q, -3.0 * np.ones(n), 3.0 * np.ones(n), np.ones(n), alpha)
@@ -162,6 +163,7 @@ def test_tick_qp_bounds_outside_limits(problems):
 
 
 # ---------------------------------------------------------------- class-K functions
+
 
 @pytest.mark.parametrize("kind", sorted(KINDS))
 def test_class_k_kinds(kind):
@@ -209,6 +211,7 @@ def test_class_k_from_callable():
 
 # ---------------------------------------------------------------- obstacle rows (8)
 
+
 def _distances(robot, obstacles, q, t):
     """|A_i − O_j| in (9)'s row order (i-major)."""
     pts = robot.kinematics(q).points.copy()
@@ -229,11 +232,16 @@ def test_obstacle_rows_match_finite_differences(problems):
             dist = _distances(robot, sc.obstacles, q, t)
             assert P.G.shape == (robot.a * cp.obstacle_count, 4)
             # G θ̇ = −d|O A|/dt along θ̇ (obstacle frozen).
-            ddist = (_distances(robot, sc.obstacles, q + h * qdot, t)
-                     - _distances(robot, sc.obstacles, q - h * qdot, t)) / (2 * h)
+            ddist = (
+                _distances(robot, sc.obstacles, q + h * qdot, t)
+                - _distances(robot, sc.obstacles, q - h * qdot, t)
+            ) / (2 * h)
             np.testing.assert_allclose(P.G @ qdot, -ddist, atol=1e-7, err_msg=name)
             # h = sgn(D) g(|D|) + ∂|O A|/∂t (the obstacle's own motion, q frozen).
-            dtime = (_distances(robot, sc.obstacles, q, t + h) - _distances(robot, sc.obstacles, q, t - h)) / (2 * h)
-            np.testing.assert_allclose(P.h, sc.parameters.class_k.signed(dist - d) + dtime, atol=1e-7,
-                                       rtol=1e-9, err_msg=name)
+            dtime = (
+                _distances(robot, sc.obstacles, q, t + h) - _distances(robot, sc.obstacles, q, t - h)
+            ) / (2 * h)
+            np.testing.assert_allclose(
+                P.h, sc.parameters.class_k.signed(dist - d) + dtime, atol=1e-7, rtol=1e-9, err_msg=name
+            )
             np.testing.assert_allclose(cp.build(q, t).clearance, dist, atol=1e-12)

@@ -42,15 +42,15 @@ def test_jacobians_match_finite_differences(robot):
 def test_iiwa_kinematics_and_limits():
     r = load_robot("iiwa14")
     joints, tip = r.positions_3d(np.zeros(7))
-    np.testing.assert_allclose(joints[1], [0, 0, 0.36])          # base -> axis 2
+    np.testing.assert_allclose(joints[1], [0, 0, 0.36])  # base -> axis 2
     np.testing.assert_allclose(joints[3] - joints[1], [0, 0, 0.42])  # axis 2 -> axis 4
     np.testing.assert_allclose(joints[5] - joints[3], [0, 0, 0.40])  # axis 4 -> axis 6
-    np.testing.assert_allclose(tip - joints[5], [0, 0, 0.126])   # axis 6 -> flange
+    np.testing.assert_allclose(tip - joints[5], [0, 0, 0.126])  # axis 6 -> flange
     deg = np.radians
     np.testing.assert_allclose(r.q_max, deg([170, 120, 170, 120, 170, 120, 175]), atol=1e-6)
     np.testing.assert_allclose(r.q_min, -r.q_max)
     np.testing.assert_allclose(r.v_max, deg([85, 85, 100, 75, 130, 135, 135]), atol=1e-6)
-    assert r.v_max[0] == pytest.approx(85 * math.pi / 180, abs=1e-6)   # rad/s, not deg/s
+    assert r.v_max[0] == pytest.approx(85 * math.pi / 180, abs=1e-6)  # rad/s, not deg/s
 
 
 def test_panda_fingers_locked_and_limits():
@@ -60,8 +60,12 @@ def test_panda_fingers_locked_and_limits():
 
 
 def _spec(**overrides):
-    spec = {"name": "t", "urdf": "iiwa14.urdf", "task_frame": "flange",
-            "critical_points": [{"name": "A", "frame": "link4", "radius": 0.07}]}
+    spec = {
+        "name": "t",
+        "urdf": "iiwa14.urdf",
+        "task_frame": "flange",
+        "critical_points": [{"name": "A", "frame": "link4", "radius": 0.07}],
+    }
     spec.update(overrides)
     return spec
 
@@ -86,28 +90,46 @@ def test_unknown_frame_lists_valid_frames():
         robot_from_spec(_spec(critical_points=[{"name": "A", "frame": "link9"}]), SPEC_PATH)
 
 
-@pytest.mark.parametrize(("cps", "message"), [
-    ([{"name": "A", "frame": "link4", "offset": [0.0, 0.1]}], "offset must be a list of 3 numbers"),
-    ([{"name": "A", "frame": "link4", "radius": -0.1}], "radius must be >= 0"),
-    ([{"name": "A", "frame": "link4", "radius": "big"}], "radius must be a number"),
-    ([{"name": "A", "frame": "link4", "size": 1}], "unknown key"),
-    ([{"frame": "link4"}], "'name' must be a string"),
-    ([], "non-empty array"),
-    ([{"name": "A", "frame": "link4"}, {"name": "A", "frame": "link5"}], "unique"),
-])
+@pytest.mark.parametrize(
+    ("cps", "message"),
+    [
+        ([{"name": "A", "frame": "link4", "offset": [0.0, 0.1]}], "offset must be a list of 3 numbers"),
+        ([{"name": "A", "frame": "link4", "radius": -0.1}], "radius must be >= 0"),
+        ([{"name": "A", "frame": "link4", "radius": "big"}], "radius must be a number"),
+        ([{"name": "A", "frame": "link4", "size": 1}], "unknown key"),
+        ([{"frame": "link4"}], "'name' must be a string"),
+        ([], "non-empty array"),
+        ([{"name": "A", "frame": "link4"}, {"name": "A", "frame": "link5"}], "unique"),
+    ],
+)
 def test_malformed_critical_points(cps, message):
     with pytest.raises(RobotModelError, match=message):
         robot_from_spec(_spec(critical_points=cps), SPEC_PATH)
 
 
 def test_locked_joints_errors():
-    panda = {"urdf": {"package": "example-robot-data", "path": "robots/panda_description/urdf/panda.urdf"},
-             "task_frame": "panda_hand_tcp", "critical_points": [{"name": "A", "frame": "panda_link4"}]}
+    panda = {
+        "urdf": {"package": "example-robot-data", "path": "robots/panda_description/urdf/panda.urdf"},
+        "task_frame": "panda_hand_tcp",
+        "critical_points": [{"name": "A", "frame": "panda_link4"}],
+    }
     with pytest.raises(RobotModelError, match="locked joint 'finger' does not exist.*panda_finger_joint1"):
         robot_from_spec({**panda, "locked_joints": ["finger"]}, SPEC_PATH)
     with pytest.raises(RobotModelError, match="locked_positions must be 2 numbers"):
-        robot_from_spec({**panda, "locked_joints": ["panda_finger_joint1", "panda_finger_joint2"],
-                         "locked_positions": [0.0]}, SPEC_PATH)
-    r = robot_from_spec({**panda, "locked_joints": ["panda_finger_joint1", "panda_finger_joint2"],
-                         "locked_positions": [0.02, 0.02]}, SPEC_PATH)
+        robot_from_spec(
+            {
+                **panda,
+                "locked_joints": ["panda_finger_joint1", "panda_finger_joint2"],
+                "locked_positions": [0.0],
+            },
+            SPEC_PATH,
+        )
+    r = robot_from_spec(
+        {
+            **panda,
+            "locked_joints": ["panda_finger_joint1", "panda_finger_joint2"],
+            "locked_positions": [0.02, 0.02],
+        },
+        SPEC_PATH,
+    )
     assert r.n == 7

@@ -49,13 +49,38 @@ from rnnctl.solvers import rnn_kernels as kernels
 from rnnctl.solvers.softening import softened_problem
 
 COLUMNS = [
-    "kind", "scenario", "robot", "solver", "settings", "mode", "found", "error", "ticks",
-    "success_rate", "accurate_rate", "infeasible_ticks",
-    "time_p50_us", "time_p95_us", "time_p99_us", "time_max_us", "call_p50_us",
-    "primal_residual_max", "dual_residual_max", "duality_gap_max", "kkt_residual_median",
-    "error_median", "error_p95", "error_max", "error_median_feasible", "error_median_infeasible",
-    "min_clearance_m", "tracking_error_steady_max_m", "wall_time_s", "wall_per_tick_us",
-    "ratio", "solver_settings",
+    "kind",
+    "scenario",
+    "robot",
+    "solver",
+    "settings",
+    "mode",
+    "found",
+    "error",
+    "ticks",
+    "success_rate",
+    "accurate_rate",
+    "infeasible_ticks",
+    "time_p50_us",
+    "time_p95_us",
+    "time_p99_us",
+    "time_max_us",
+    "call_p50_us",
+    "primal_residual_max",
+    "dual_residual_max",
+    "duality_gap_max",
+    "kkt_residual_median",
+    "error_median",
+    "error_p95",
+    "error_max",
+    "error_median_feasible",
+    "error_median_infeasible",
+    "min_clearance_m",
+    "tracking_error_steady_max_m",
+    "wall_time_s",
+    "wall_per_tick_us",
+    "ratio",
+    "solver_settings",
 ]
 
 #: θ̇ within this of θ̇* (∞-norm, [rad/s]) counts as accurate.
@@ -113,19 +138,46 @@ def _row(**values) -> dict:
 
 def _failed(kind, scenario, robot, solver, settings, mode, error) -> dict:
     inf = math.inf
-    return _row(kind=kind, scenario=scenario, robot=robot, solver=solver, settings=settings, mode=mode,
-                found=False, error=str(error)[:200].replace("\n", " "), ticks=0, success_rate=0.0,
-                accurate_rate=0.0, time_p50_us=inf, time_p95_us=inf, time_p99_us=inf, time_max_us=inf,
-                call_p50_us=inf, error_median=inf, error_p95=inf, error_max=inf, wall_time_s=inf,
-                wall_per_tick_us=inf)
+    return _row(
+        kind=kind,
+        scenario=scenario,
+        robot=robot,
+        solver=solver,
+        settings=settings,
+        mode=mode,
+        found=False,
+        error=str(error)[:200].replace("\n", " "),
+        ticks=0,
+        success_rate=0.0,
+        accurate_rate=0.0,
+        time_p50_us=inf,
+        time_p95_us=inf,
+        time_p99_us=inf,
+        time_max_us=inf,
+        call_p50_us=inf,
+        error_median=inf,
+        error_p95=inf,
+        error_max=inf,
+        wall_time_s=inf,
+        wall_per_tick_us=inf,
+    )
 
 
 def _percentiles(ns: np.ndarray) -> dict:
     us = np.asarray(ns, dtype=float) / 1e3
     if not us.size:
-        return {"time_p50_us": math.inf, "time_p95_us": math.inf, "time_p99_us": math.inf, "time_max_us": math.inf}
-    return {"time_p50_us": float(np.median(us)), "time_p95_us": float(np.percentile(us, 95)),
-            "time_p99_us": float(np.percentile(us, 99)), "time_max_us": float(us.max())}
+        return {
+            "time_p50_us": math.inf,
+            "time_p95_us": math.inf,
+            "time_p99_us": math.inf,
+            "time_max_us": math.inf,
+        }
+    return {
+        "time_p50_us": float(np.median(us)),
+        "time_p95_us": float(np.percentile(us, 95)),
+        "time_p99_us": float(np.percentile(us, 99)),
+        "time_max_us": float(us.max()),
+    }
 
 
 def scenario_for_bench(scenario: Scenario, duration: float | None) -> Scenario:
@@ -242,7 +294,7 @@ def _daqp_raw(problem: qpsolvers.Problem):
     blocks = [np.eye(0, n)] + ([G] if mineq else []) + ([A] if meq else [])
     Atot = np.ascontiguousarray(np.vstack(blocks))
     sense = np.zeros(n + mineq + meq, dtype=c_int)
-    sense[n + mineq:] = 5
+    sense[n + mineq :] = 5
     return H, f, Atot, bupper, blower, sense
 
 
@@ -271,7 +323,7 @@ class _DAQPRaw:
         ok = flag > 0 and np.max(np.abs(problem.A @ x - problem.b)) <= self.tol
         if ok:
             lam = info["lam"]
-            sol.found, sol.x, sol.z_box, sol.z, sol.y = True, x, lam[:n], lam[n:n + r], lam[n + r:]
+            sol.found, sol.x, sol.z_box, sol.z, sol.y = True, x, lam[:n], lam[n : n + r], lam[n + r :]
         else:
             t0 = time.perf_counter_ns()
             xs, _, flag, info = self.daqp.solve(*soft)
@@ -280,7 +332,7 @@ class _DAQPRaw:
             ns = n + m + r
             sol.found = flag > 0
             sol.x = xs[:n].copy()
-            sol.z_box, sol.z, sol.y = lam[:n], lam[ns:ns + r], lam[ns + r:]
+            sol.z_box, sol.z, sol.y = lam[:n], lam[ns : ns + r], lam[ns + r :]
         sol.extras = {"infeasible": not ok}
         return sol, dt
 
@@ -306,14 +358,16 @@ def _p95(x: np.ndarray) -> float:
 
 def _split(err: np.ndarray, feasible: np.ndarray) -> dict:
     """Median error on the ticks where (11) is feasible and where it is not (nan if none)."""
-    return {"error_median_feasible": float(np.median(err[feasible])) if feasible.any() else math.nan,
-            "error_median_infeasible": float(np.median(err[~feasible])) if (~feasible).any() else math.nan}
+    return {
+        "error_median_feasible": float(np.median(err[feasible])) if feasible.any() else math.nan,
+        "error_median_infeasible": float(np.median(err[~feasible])) if (~feasible).any() else math.nan,
+    }
 
 
 def _run_sequence(rec: Recording, make: Callable[[], object], budget: float) -> dict:
     start = time.perf_counter()
     times, errors, found, prim, dual, gap, infeasible, feasible = [], [], [], [], [], [], 0, []
-    for seg, xs, feas in zip(rec.segments, rec.x_star, rec.feasible):
+    for seg, xs, feas in zip(rec.segments, rec.x_star, rec.feasible, strict=True):
         runner = make()
         for i, (_, tq) in enumerate(seg):
             sol, ns = runner.step(tq.problem)
@@ -337,14 +391,19 @@ def _run_sequence(rec: Recording, make: Callable[[], object], budget: float) -> 
     kkt = np.maximum(np.maximum(prim, dual), gap) if prim else np.array([math.nan])
     finite_err = err[np.isfinite(err)]
     return {
-        "ticks": len(times), "found": bool(np.all(found)), "success_rate": float(np.mean(found)),
-        "accurate_rate": float(np.mean(err <= ACCURATE)), "infeasible_ticks": infeasible,
+        "ticks": len(times),
+        "found": bool(np.all(found)),
+        "success_rate": float(np.mean(found)),
+        "accurate_rate": float(np.mean(err <= ACCURATE)),
+        "infeasible_ticks": infeasible,
         **_percentiles(np.array(times)),
         "primal_residual_max": float(np.max(prim)) if prim else math.nan,
         "dual_residual_max": float(np.max(dual)) if dual else math.nan,
         "duality_gap_max": float(np.max(gap)) if gap else math.nan,
         "kkt_residual_median": float(np.median(kkt)),
-        "error_median": float(np.median(err)), "error_p95": _p95(err), **_split(err, np.array(feasible)),
+        "error_median": float(np.median(err)),
+        "error_p95": _p95(err),
+        **_split(err, np.array(feasible)),
         "error_max": float(err.max()) if finite_err.size == err.size else math.inf,
         "wall_time_s": time.perf_counter() - start,
     }
@@ -363,30 +422,55 @@ def _call_time(rec: Recording, make: Callable[[], Callable]) -> float:
     return float(np.median(ns)) / 1e3
 
 
-def same_qp_variants(config: BenchConfig, dt: float) -> list[tuple[str, str, Callable, Callable | None, dict]]:
+def same_qp_variants(
+    config: BenchConfig, dt: float
+) -> list[tuple[str, str, Callable, Callable | None, dict]]:
     """(solver, mode, factory of a timed runner, factory of the public call, settings) per variant."""
     out = []
     for name in config.solvers:
         if name == "rnn":
             for sub in config.rnn_substeps:
                 st = RNNSettings(tolerance=0.0, substeps=sub)
-                out.append(("rnn", f"tracking-{sub}",
-                            lambda st=st: _RNNCore(RNN(st, dt), "tracking", 0.0),
-                            lambda st=st: RNN(st, dt).step, RNN(st, dt).describe()))
+                out.append(
+                    (
+                        "rnn",
+                        f"tracking-{sub}",
+                        lambda st=st: _RNNCore(RNN(st, dt), "tracking", 0.0),
+                        lambda st=st: RNN(st, dt).step,
+                        RNN(st, dt).describe(),
+                    )
+                )
             st = RNNSettings()
             tol = config.solve_tolerance
-            out.append(("rnn", "solve", lambda st=st: _RNNCore(RNN(st, dt), "solve", tol),
-                        lambda st=st: (lambda r: (lambda p: r.solve(p, tol)))(RNN(st, dt)),
-                        {**RNN(st, dt).describe(), "solve_tolerance": tol, "max_steps": 500}))
+            out.append(
+                (
+                    "rnn",
+                    "solve",
+                    lambda st=st, tol=tol: _RNNCore(RNN(st, dt), "solve", tol),
+                    lambda st=st, tol=tol: (lambda r: lambda p: r.solve(p, tol))(RNN(st, dt)),
+                    {**RNN(st, dt).describe(), "solve_tolerance": tol, "max_steps": 500},
+                )
+            )
         else:
-            out.append((name, "step", lambda name=name: _Timed(make_solver(name, dt, settings=config.settings)),
-                        None, None))
+            out.append(
+                (
+                    name,
+                    "step",
+                    lambda name=name: _Timed(make_solver(name, dt, settings=config.settings)),
+                    None,
+                    None,
+                )
+            )
             if name == "daqp":
-                out.append(("daqp", "raw", _DAQPRaw, None, {"name": "daqp", "call": "daqp.solve on prebuilt arrays"}))
+                out.append(
+                    ("daqp", "raw", _DAQPRaw, None, {"name": "daqp", "call": "daqp.solve on prebuilt arrays"})
+                )
     return out
 
 
-def same_qp_rows(rec: Recording, config: BenchConfig, progress: Callable[[str], None] | None = None) -> list[dict]:
+def same_qp_rows(
+    rec: Recording, config: BenchConfig, progress: Callable[[str], None] | None = None
+) -> list[dict]:
     """The ``same-qp`` rows of one recorded scenario."""
     rows = []
     sc, robot = rec.scenario.name, rec.reference.robot.name
@@ -399,8 +483,20 @@ def same_qp_rows(rec: Recording, config: BenchConfig, progress: Callable[[str], 
                 settings = make_solver(solver, rec.scenario.control_dt, settings=config.settings).describe()
             stats = _run_sequence(rec, make, config.timeout)
             call_us = _call_time(rec, call) if call is not None else stats["time_p50_us"]
-            rows.append(_row(kind="same-qp", scenario=sc, robot=robot, solver=solver, settings=label, mode=mode,
-                             error="", call_p50_us=call_us, solver_settings=json.dumps(settings), **stats))
+            rows.append(
+                _row(
+                    kind="same-qp",
+                    scenario=sc,
+                    robot=robot,
+                    solver=solver,
+                    settings=label,
+                    mode=mode,
+                    error="",
+                    call_p50_us=call_us,
+                    solver_settings=json.dumps(settings),
+                    **stats,
+                )
+            )
         except Exception as exc:  # any failure of one solver is a row, never a lost run
             rows.append(_failed("same-qp", sc, robot, solver, label, mode, _describe(exc)))
     return rows
@@ -421,15 +517,28 @@ def _describe(exc: BaseException) -> str:
 def _closed_row(scenario: Scenario, result, label: str, mode: str = "closed-loop") -> dict:
     m = result.metrics
     ticks = m["ticks"]
-    return _row(kind="closed-loop", scenario=scenario.name, robot=m["robot"], solver=result.solver.name,
-                settings=label, mode=mode, found=bool(np.all(np.isfinite(result.trajectory.qdot))), error="",
-                ticks=ticks, success_rate=1.0 - m["infeasible_ticks"] / ticks, infeasible_ticks=m["infeasible_ticks"],
-                time_p50_us=m["tick_time_median_us"], time_p99_us=m["tick_time_p99_us"],
-                time_p95_us=float(np.percentile(result.trajectory.tick_time * 1e6, 95)),
-                time_max_us=float(result.trajectory.tick_time.max() * 1e6),
-                min_clearance_m=m["min_clearance_m"], tracking_error_steady_max_m=m["tracking_error_steady_max_m"],
-                wall_time_s=m["wall_time_s"], wall_per_tick_us=m["wall_time_s"] / ticks * 1e6,
-                solver_settings=json.dumps(m["solver_settings"], default=str))
+    return _row(
+        kind="closed-loop",
+        scenario=scenario.name,
+        robot=m["robot"],
+        solver=result.solver.name,
+        settings=label,
+        mode=mode,
+        found=bool(np.all(np.isfinite(result.trajectory.qdot))),
+        error="",
+        ticks=ticks,
+        success_rate=1.0 - m["infeasible_ticks"] / ticks,
+        infeasible_ticks=m["infeasible_ticks"],
+        time_p50_us=m["tick_time_median_us"],
+        time_p99_us=m["tick_time_p99_us"],
+        time_p95_us=float(np.percentile(result.trajectory.tick_time * 1e6, 95)),
+        time_max_us=float(result.trajectory.tick_time.max() * 1e6),
+        min_clearance_m=m["min_clearance_m"],
+        tracking_error_steady_max_m=m["tracking_error_steady_max_m"],
+        wall_time_s=m["wall_time_s"],
+        wall_per_tick_us=m["wall_time_s"] / ticks * 1e6,
+        solver_settings=json.dumps(m["solver_settings"], default=str),
+    )
 
 
 def closed_loop_rows(rec: Recording, config: BenchConfig, progress=None) -> list[dict]:
@@ -452,8 +561,17 @@ def closed_loop_rows(rec: Recording, config: BenchConfig, progress=None) -> list
                 result = simulate(sc, name, settings=config.settings, progress=watchdog)
             rows.append(_closed_row(sc, result, label))
         except Exception as exc:
-            rows.append(_failed("closed-loop", sc.name, rec.reference.robot.name, name, label, "closed-loop",
-                                _describe(exc)))
+            rows.append(
+                _failed(
+                    "closed-loop",
+                    sc.name,
+                    rec.reference.robot.name,
+                    name,
+                    label,
+                    "closed-loop",
+                    _describe(exc),
+                )
+            )
     return rows
 
 
@@ -461,7 +579,9 @@ def closed_loop_rows(rec: Recording, config: BenchConfig, progress=None) -> list
 # Fast tick and batched mode
 
 
-def fast_tick_rows(rec: Recording, same_rows: list[dict], progress=None, full_scenario: Scenario | None = None) -> list[dict]:
+def fast_tick_rows(
+    rec: Recording, same_rows: list[dict], progress=None, full_scenario: Scenario | None = None
+) -> list[dict]:
     """The compiled tick on the recorded states, side by side with the reference tick.
 
     The fast closed loop runs ``full_scenario`` (the scenario at its file's duration) if given.
@@ -474,14 +594,17 @@ def fast_tick_rows(rec: Recording, same_rows: list[dict], progress=None, full_sc
     rows = []
     exact = [r for r in same_rows if r["solver"] in EXACT + ("osqp", "proxqp", "clarabel") and r["found"]]
     fastest = min(exact, key=lambda r: r["time_p50_us"]) if exact else None
-    variants = [("tracking-1", RNNSettings(tolerance=0.0, substeps=1)),
-                ("tracking-2", RNNSettings(tolerance=0.0, substeps=2)), ("scenario", sc.rnn)]
+    variants = [
+        ("tracking-1", RNNSettings(tolerance=0.0, substeps=1)),
+        ("tracking-2", RNNSettings(tolerance=0.0, substeps=2)),
+        ("scenario", sc.rnn),
+    ]
     for mode, st in variants:
         if progress:
             progress(f"{sc.name} fast-tick {mode}")
         try:
             full, kern, ref_ns, errors, feasible = [], [], [], [], []
-            for seg, xs, feas in zip(rec.segments, rec.x_star, rec.feasible):
+            for seg, xs, feas in zip(rec.segments, rec.x_star, rec.feasible, strict=True):
                 fc = FastController(problem, st, sc.control_dt)
                 ctl = Controller(problem, make_solver("rnn", sc.control_dt, st), sc.control_dt)
                 from rnnctl.fast import kernels as fk
@@ -510,21 +633,42 @@ def fast_tick_rows(rec: Recording, same_rows: list[dict], progress=None, full_sc
             stats = _percentiles(np.array(full))
             err = np.array(errors)
             ratio = stats["time_p50_us"] / fastest["time_p50_us"] if fastest else math.nan
-            rows.append(_row(
-                kind="fast-tick", scenario=sc.name, robot=robot.name, solver="rnn-fast", settings="-", mode=mode,
-                found=True, error="", ticks=len(full), success_rate=1.0,
-                accurate_rate=float(np.mean(err <= ACCURATE)), **stats,
-                call_p50_us=float(np.median(ref_ns)) / 1e3, kkt_residual_median=math.nan,
-                error_median=float(np.median(err)), error_p95=float(np.percentile(err, 95)),
-                error_max=float(err.max()), wall_time_s=float(np.median(kern)) / 1e3, ratio=ratio,
-                **_split(err, np.array(feasible)),
-                solver_settings=json.dumps({
-                    "rnn": RNN(st, sc.control_dt).describe(),
-                    "time": "kinematics + assembly + RNN update (FastController.step)",
-                    "call_p50_us": "Controller(problem, 'rnn').step on the same states",
-                    "wall_time_s": "median kernel-only time [us] (no kinematics)",
-                    "ratio": f"time_p50 / fastest exact solver's same-QP p50 "
-                             f"({fastest['solver']} {fastest['mode']})" if fastest else ""})))
+            rows.append(
+                _row(
+                    kind="fast-tick",
+                    scenario=sc.name,
+                    robot=robot.name,
+                    solver="rnn-fast",
+                    settings="-",
+                    mode=mode,
+                    found=True,
+                    error="",
+                    ticks=len(full),
+                    success_rate=1.0,
+                    accurate_rate=float(np.mean(err <= ACCURATE)),
+                    **stats,
+                    call_p50_us=float(np.median(ref_ns)) / 1e3,
+                    kkt_residual_median=math.nan,
+                    error_median=float(np.median(err)),
+                    error_p95=float(np.percentile(err, 95)),
+                    error_max=float(err.max()),
+                    wall_time_s=float(np.median(kern)) / 1e3,
+                    ratio=ratio,
+                    **_split(err, np.array(feasible)),
+                    solver_settings=json.dumps(
+                        {
+                            "rnn": RNN(st, sc.control_dt).describe(),
+                            "time": "kinematics + assembly + RNN update (FastController.step)",
+                            "call_p50_us": "Controller(problem, 'rnn').step on the same states",
+                            "wall_time_s": "median kernel-only time [us] (no kinematics)",
+                            "ratio": f"time_p50 / fastest exact solver's same-QP p50 "
+                            f"({fastest['solver']} {fastest['mode']})"
+                            if fastest
+                            else "",
+                        }
+                    ),
+                )
+            )
         except Exception as exc:
             rows.append(_failed("fast-tick", sc.name, robot.name, "rnn-fast", "-", mode, _describe(exc)))
     if progress:
@@ -532,12 +676,28 @@ def fast_tick_rows(rec: Recording, same_rows: list[dict], progress=None, full_sc
     try:
         run = simulate_fast(full_scenario or sc)
         ticks = len(run.t)
-        rows.append(_row(kind="fast-tick", scenario=sc.name, robot=robot.name, solver="rnn-fast", settings="-",
-                         mode="closed-loop", found=bool(np.all(np.isfinite(run.qdot))), error="", ticks=ticks,
-                         min_clearance_m=float(run.min_clearance.min()), wall_time_s=run.wall_time,
-                         wall_per_tick_us=run.wall_time / ticks * 1e6,
-                         solver_settings=json.dumps({"rnn": RNN(sc.rnn, sc.control_dt).describe(),
-                                                     "duration_s": (full_scenario or sc).duration})))
+        rows.append(
+            _row(
+                kind="fast-tick",
+                scenario=sc.name,
+                robot=robot.name,
+                solver="rnn-fast",
+                settings="-",
+                mode="closed-loop",
+                found=bool(np.all(np.isfinite(run.qdot))),
+                error="",
+                ticks=ticks,
+                min_clearance_m=float(run.min_clearance.min()),
+                wall_time_s=run.wall_time,
+                wall_per_tick_us=run.wall_time / ticks * 1e6,
+                solver_settings=json.dumps(
+                    {
+                        "rnn": RNN(sc.rnn, sc.control_dt).describe(),
+                        "duration_s": (full_scenario or sc).duration,
+                    }
+                ),
+            )
+        )
     except Exception as exc:
         rows.append(_failed("fast-tick", sc.name, robot.name, "rnn-fast", "-", "closed-loop", _describe(exc)))
     return rows
@@ -569,13 +729,30 @@ def batched_rows(scenario: Scenario, count: int, steps: int = 100) -> list[dict]
                     total.append((t2 - t0) / count)
                     kern.append((t2 - t1) / count)
             stats = _percentiles(np.array(total))
-            rows.append(_row(kind="batched", scenario=scenario.name, robot=robot.name, solver="rnn-fast",
-                             settings="-", mode=mode, found=bool(np.all(np.isfinite(q))), error="",
-                             ticks=len(total), **stats, wall_time_s=float(np.median(kern)) / 1e3,
-                             ratio=count, solver_settings=json.dumps({
-                                 "rnn": RNN(st, scenario.control_dt).describe(), "arms": count,
-                                 "time": "per arm per step, Pinocchio kinematics + kernel",
-                                 "wall_time_s": "median kernel-only time per arm per step [us]"})))
+            rows.append(
+                _row(
+                    kind="batched",
+                    scenario=scenario.name,
+                    robot=robot.name,
+                    solver="rnn-fast",
+                    settings="-",
+                    mode=mode,
+                    found=bool(np.all(np.isfinite(q))),
+                    error="",
+                    ticks=len(total),
+                    **stats,
+                    wall_time_s=float(np.median(kern)) / 1e3,
+                    ratio=count,
+                    solver_settings=json.dumps(
+                        {
+                            "rnn": RNN(st, scenario.control_dt).describe(),
+                            "arms": count,
+                            "time": "per arm per step, Pinocchio kinematics + kernel",
+                            "wall_time_s": "median kernel-only time per arm per step [us]",
+                        }
+                    ),
+                )
+            )
         except Exception as exc:
             rows.append(_failed("batched", scenario.name, robot.name, "rnn-fast", "-", mode, _describe(exc)))
     return rows
@@ -621,18 +798,38 @@ def iiwa_fast_rows(duration: float = 2.0) -> list[dict]:
             q = q + sc.control_dt * qr
         stats = _percentiles(np.array(full))
         e = np.array(err)
-        rows.append(_row(kind="fast-tick", scenario="iiwa-points", robot=robot.name, solver="rnn-fast", settings="-",
-                         mode=mode, found=True, error="", ticks=len(full), success_rate=1.0,
-                         accurate_rate=float(np.mean(e <= ACCURATE)), **stats,
-                         call_p50_us=float(np.median(ref_ns)) / 1e3, error_median=float(np.median(e)),
-                         error_p95=float(np.percentile(e, 95)), error_max=float(e.max()),
-                         ratio=stats["time_p50_us"] / (float(np.median(ex_ns)) / 1e3),
-                         kkt_residual_median=float(np.max(diff)),
-                         solver_settings=json.dumps({
-                             "rnn": RNN(st, sc.control_dt).describe(), "obstacles": "3 points on the cylinder axis",
-                             "safety_distance_m": 0.2, "duration_s": duration,
-                             "kkt_residual_median": "max |fast - Controller('rnn')| [rad/s]",
-                             "ratio": "time_p50 / daqp step p50 (QP only, assembly excluded)"})))
+        rows.append(
+            _row(
+                kind="fast-tick",
+                scenario="iiwa-points",
+                robot=robot.name,
+                solver="rnn-fast",
+                settings="-",
+                mode=mode,
+                found=True,
+                error="",
+                ticks=len(full),
+                success_rate=1.0,
+                accurate_rate=float(np.mean(e <= ACCURATE)),
+                **stats,
+                call_p50_us=float(np.median(ref_ns)) / 1e3,
+                error_median=float(np.median(e)),
+                error_p95=float(np.percentile(e, 95)),
+                error_max=float(e.max()),
+                ratio=stats["time_p50_us"] / (float(np.median(ex_ns)) / 1e3),
+                kkt_residual_median=float(np.max(diff)),
+                solver_settings=json.dumps(
+                    {
+                        "rnn": RNN(st, sc.control_dt).describe(),
+                        "obstacles": "3 points on the cylinder axis",
+                        "safety_distance_m": 0.2,
+                        "duration_s": duration,
+                        "kkt_residual_median": "max |fast - Controller('rnn')| [rad/s]",
+                        "ratio": "time_p50 / daqp step p50 (QP only, assembly excluded)",
+                    }
+                ),
+            )
+        )
     return rows
 
 
@@ -665,8 +862,12 @@ def _point_sets_only(scenario: Scenario) -> bool:
     return all(isinstance(o, PointSet) for o in scenario.obstacles)
 
 
-def run_benchmark(config: BenchConfig, csv_path: Path, progress: Callable[[str], None] | None = None,
-                  advance: Callable[[], None] | None = None) -> list[dict]:
+def run_benchmark(
+    config: BenchConfig,
+    csv_path: Path,
+    progress: Callable[[str], None] | None = None,
+    advance: Callable[[], None] | None = None,
+) -> list[dict]:
     """Run everything in ``config``; the CSV is rewritten (atomically) after every scenario."""
     if config.settings not in ("default", "high"):
         raise InvalidInput(f"settings must be default or high, got {config.settings!r}")
@@ -680,7 +881,9 @@ def run_benchmark(config: BenchConfig, csv_path: Path, progress: Callable[[str],
             rec = record(scenario, config)
         except Exception as exc:
             for solver in config.solvers:
-                rows.append(_failed("same-qp", str(name), "", solver, config.settings, "record", _describe(exc)))
+                rows.append(
+                    _failed("same-qp", str(name), "", solver, config.settings, "record", _describe(exc))
+                )
             write_csv(rows, csv_path)
             if advance:
                 advance()
@@ -703,6 +906,10 @@ def run_benchmark(config: BenchConfig, csv_path: Path, progress: Callable[[str],
             s = load_scenario(planar or "single-obstacle")
             rows += batched_rows(s, config.batch)
         except Exception as exc:
-            rows.append(_failed("batched", "single-obstacle", "planar4", "rnn-fast", "-", "tracking-1", _describe(exc)))
+            rows.append(
+                _failed(
+                    "batched", "single-obstacle", "planar4", "rnn-fast", "-", "tracking-1", _describe(exc)
+                )
+            )
     write_csv(rows, csv_path)
     return rows

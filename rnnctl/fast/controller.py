@@ -63,22 +63,42 @@ def _spec(problem: ControlProblem) -> _Spec:
         center, tu, tv = target.point, np.zeros(m), np.zeros(m)
         radius, omega, phase = 0.0, 0.0, 0.0
     else:
-        raise InvalidInput(f"the fast controller supports circle and point targets, got {type(target).__name__}")
+        raise InvalidInput(
+            f"the fast controller supports circle and point targets, got {type(target).__name__}"
+        )
     points, vels = [], []
     for ob in problem.obstacles:
         if not isinstance(ob, PointSet):
-            raise InvalidInput(f"the fast controller supports point-set obstacles only, got {type(ob).__name__}")
+            raise InvalidInput(
+                f"the fast controller supports point-set obstacles only, got {type(ob).__name__}"
+            )
         points.append(ob.points0)
         vels.append(np.broadcast_to(ob.velocity, ob.points0.shape))
     obs0 = np.ascontiguousarray(np.concatenate(points)) if points else np.zeros((0, m))
     obs_vel = np.ascontiguousarray(np.concatenate(vels)) if vels else np.zeros((0, m))
     if p.class_k.kind not in kernels.CLASS_K_CODES:
-        raise InvalidInput(f"the fast controller supports class-K kinds {', '.join(kernels.CLASS_K_CODES)}, "
-                           f"got {p.class_k.kind!r}")
-    return _Spec(np.array(robot.task_axes, dtype=np.int64), robot.q_min.copy(), robot.q_max.copy(),
-                 robot.v_max.copy(), np.array(center, float), np.array(tu, float), np.array(tv, float),
-                 float(radius), float(omega), float(phase), np.array(robot.radii, float), obs0, obs_vel,
-                 kernels.CLASS_K_CODES[p.class_k.kind], float(p.class_k.slope), problem.n_rows)
+        raise InvalidInput(
+            f"the fast controller supports class-K kinds {', '.join(kernels.CLASS_K_CODES)}, "
+            f"got {p.class_k.kind!r}"
+        )
+    return _Spec(
+        np.array(robot.task_axes, dtype=np.int64),
+        robot.q_min.copy(),
+        robot.q_max.copy(),
+        robot.v_max.copy(),
+        np.array(center, float),
+        np.array(tu, float),
+        np.array(tv, float),
+        float(radius),
+        float(omega),
+        float(phase),
+        np.array(robot.radii, float),
+        obs0,
+        obs_vel,
+        kernels.CLASS_K_CODES[p.class_k.kind],
+        float(p.class_k.slope),
+        problem.n_rows,
+    )
 
 
 def _check_settings(settings: RNNSettings, control_dt: float) -> float:
@@ -89,15 +109,38 @@ def _check_settings(settings: RNNSettings, control_dt: float) -> float:
     return settings.implicit_scale * settings.epsilon / (control_dt / settings.substeps)
 
 
-def _pack(sp: _Spec, params, settings: RNNSettings, reg: float, alpha=None, gain=None, safety=None,
-          k_gain=None) -> np.ndarray:
+def _pack(
+    sp: _Spec, params, settings: RNNSettings, reg: float, alpha=None, gain=None, safety=None, k_gain=None
+) -> np.ndarray:
     """The packed float vector of :func:`rnnctl.fast.kernels.tick` (per-arm values override)."""
-    scalars = [params.joint_limit_gain if alpha is None else alpha, params.gain if gain is None else gain,
-               sp.radius, sp.omega, sp.phase, params.safety_distance if safety is None else safety,
-               params.class_k.gain if k_gain is None else k_gain, sp.k_slope, settings.tracking_leak,
-               settings.safety_leak, settings.tolerance, reg]
-    return np.concatenate([sp.q_min, sp.q_max, sp.v_max, sp.center, sp.tu, sp.tv, sp.radii,
-                           sp.obs0.ravel(), sp.obs_vel.ravel(), np.array(scalars, dtype=float)])
+    scalars = [
+        params.joint_limit_gain if alpha is None else alpha,
+        params.gain if gain is None else gain,
+        sp.radius,
+        sp.omega,
+        sp.phase,
+        params.safety_distance if safety is None else safety,
+        params.class_k.gain if k_gain is None else k_gain,
+        sp.k_slope,
+        settings.tracking_leak,
+        settings.safety_leak,
+        settings.tolerance,
+        reg,
+    ]
+    return np.concatenate(
+        [
+            sp.q_min,
+            sp.q_max,
+            sp.v_max,
+            sp.center,
+            sp.tu,
+            sp.tv,
+            sp.radii,
+            sp.obs0.ravel(),
+            sp.obs_vel.ravel(),
+            np.array(scalars, dtype=float),
+        ]
+    )
 
 
 def _pack_ints(sp: _Spec, settings: RNNSettings) -> np.ndarray:
@@ -125,7 +168,9 @@ class FastController:
         clearance: |O_j A_i| − r_i of the latest tick, shape (a·b,), in [m].
     """
 
-    def __init__(self, problem: ControlProblem, settings: RNNSettings | None = None, control_dt: float = 1e-3):
+    def __init__(
+        self, problem: ControlProblem, settings: RNNSettings | None = None, control_dt: float = 1e-3
+    ):
         self.problem = problem
         self.settings = settings or RNNSettings()
         self.control_dt = float(control_dt)
@@ -134,7 +179,7 @@ class FastController:
         robot = problem.robot
         self._model, self._data = robot.model, robot.model.createData()
         self._fids = [robot.task_frame_id, *robot.point_frame_ids]
-        n, m, a = robot.n, robot.m, robot.a
+        n, a = robot.n, robot.a
         sp = self._spec
         k, size = _work_size(sp)
         self._Jf = np.zeros((len(self._fids), 6, n))
@@ -143,10 +188,10 @@ class FastController:
         self._si = _pack_ints(sp, self.settings)
         self._C, self._w = np.zeros((k, n)), np.zeros(size)
         e = 2 * k + 2 * n
-        self._lb, self._ub = self._w[2 * k:2 * k + n], self._w[2 * k + n:e]
+        self._lb, self._ub = self._w[2 * k : 2 * k + n], self._w[2 * k + n : e]
         ab = a * sp.obs0.shape[0]
-        self.clearance = self._w[e:e + ab]
-        self._qdot = self._w[e + ab:e + ab + n]
+        self.clearance = self._w[e : e + ab]
+        self._qdot = self._w[e + ab : e + ab + n]
         self.reset()
 
     def reset(self) -> None:
@@ -199,9 +244,17 @@ class BatchedFastController:
             shape (N,) (k [1/s], α [1/s], d [m], K of g).
     """
 
-    def __init__(self, problem: ControlProblem, count: int, settings: RNNSettings | None = None,
-                 control_dt: float = 1e-3, gain=None, joint_limit_gain=None, safety_distance=None,
-                 class_k_gain=None):
+    def __init__(
+        self,
+        problem: ControlProblem,
+        count: int,
+        settings: RNNSettings | None = None,
+        control_dt: float = 1e-3,
+        gain=None,
+        joint_limit_gain=None,
+        safety_distance=None,
+        class_k_gain=None,
+    ):
         if not (isinstance(count, int) and count >= 1):
             raise InvalidInput(f"count must be an integer >= 1, got {count!r}")
         self.problem, self.count = problem, count
@@ -212,10 +265,18 @@ class BatchedFastController:
         p = problem.parameters
 
         def per_arm(value, default, name, nonneg=False):
-            arr = np.full(count, float(default)) if value is None else np.array(value, dtype=float).reshape(-1)
-            if arr.shape != (count,) or not np.all(np.isfinite(arr)) or np.any(arr < 0 if nonneg else arr <= 0):
-                raise InvalidInput(f"{name} must be {count} finite {'non-negative' if nonneg else 'positive'} "
-                                   f"numbers, got {value!r}")
+            arr = (
+                np.full(count, float(default)) if value is None else np.array(value, dtype=float).reshape(-1)
+            )
+            if (
+                arr.shape != (count,)
+                or not np.all(np.isfinite(arr))
+                or np.any(arr < 0 if nonneg else arr <= 0)
+            ):
+                raise InvalidInput(
+                    f"{name} must be {count} finite {'non-negative' if nonneg else 'positive'} "
+                    f"numbers, got {value!r}"
+                )
             return arr
 
         self.gain = per_arm(gain, p.gain, "gain")
@@ -225,20 +286,32 @@ class BatchedFastController:
         robot = problem.robot
         self._model, self._data = robot.model, robot.model.createData()
         self._fids = [robot.task_frame_id, *robot.point_frame_ids]
-        n, m, a = robot.n, robot.m, robot.a
+        n, a = robot.n, robot.a
         sp = self._spec
         k, size = _work_size(sp)
         f = len(self._fids)
         self._Jf, self._Pf = np.zeros((count, f, 6, n)), np.zeros((count, f, 3))
-        self._sf = np.stack([
-            _pack(sp, p, self.settings, self._reg, self.joint_limit_gain[i], self.gain[i],
-                  self.safety_distance[i], self.class_k_gain[i]) for i in range(count)])
+        self._sf = np.stack(
+            [
+                _pack(
+                    sp,
+                    p,
+                    self.settings,
+                    self._reg,
+                    self.joint_limit_gain[i],
+                    self.gain[i],
+                    self.safety_distance[i],
+                    self.class_k_gain[i],
+                )
+                for i in range(count)
+            ]
+        )
         self._si = _pack_ints(sp, self.settings)
         self._C, self._w = np.zeros((count, k, n)), np.zeros((count, size))
         e = 2 * k + 2 * n
         ab = a * sp.obs0.shape[0]
-        self.clearance = self._w[:, e:e + ab]
-        self._qdot = self._w[:, e + ab:e + ab + n]
+        self.clearance = self._w[:, e : e + ab]
+        self._qdot = self._w[:, e + ab : e + ab + n]
         self.reset()
 
     def reset(self) -> None:

@@ -39,8 +39,39 @@ def _sign(x):
 
 
 @njit(cache=True)
-def assemble(q, t, Jf, Pf, axes, q_min, q_max, v_max, alpha, gain, center, tu, tv, radius, omega, phase,
-             radii, obs0, obs_vel, safety, k_code, k_gain, k_slope, mu1, mu2, C, d, mu, lb, ub, clearance):
+def assemble(
+    q,
+    t,
+    Jf,
+    Pf,
+    axes,
+    q_min,
+    q_max,
+    v_max,
+    alpha,
+    gain,
+    center,
+    tu,
+    tv,
+    radius,
+    omega,
+    phase,
+    radii,
+    obs0,
+    obs_vel,
+    safety,
+    k_code,
+    k_gain,
+    k_slope,
+    mu1,
+    mu2,
+    C,
+    d,
+    mu,
+    lb,
+    ub,
+    clearance,
+):
     """Write C = [J; −J_o], d = [b; −B], μ, the box and the clearances of one tick.
 
     Args:
@@ -118,7 +149,20 @@ def assemble(q, t, Jf, Pf, axes, q_min, q_max, v_max, alpha, gain, center, tu, t
 
 
 #: Scalars at the end of the packed float vector, in this order.
-SCALARS = ("alpha", "gain", "radius", "omega", "phase", "safety", "k_gain", "k_slope", "mu1", "mu2", "tol", "reg")
+SCALARS = (
+    "alpha",
+    "gain",
+    "radius",
+    "omega",
+    "phase",
+    "safety",
+    "k_gain",
+    "k_slope",
+    "mu1",
+    "mu2",
+    "tol",
+    "reg",
+)
 
 
 @njit(cache=True)
@@ -138,28 +182,68 @@ def tick(q, t, Jf, Pf, sf, si, lam, C, w):
             steps, residual.
     """
     n, m, a, b, code, max_steps = si[0], si[1], si[2], si[3], si[4], si[5]
-    axes = si[6:6 + m]
+    axes = si[6 : 6 + m]
     k = C.shape[0]
     o = 0
-    q_min = sf[o:o + n]; o += n
-    q_max = sf[o:o + n]; o += n
-    v_max = sf[o:o + n]; o += n
-    center = sf[o:o + m]; o += m
-    tu = sf[o:o + m]; o += m
-    tv = sf[o:o + m]; o += m
-    radii = sf[o:o + a]; o += a
-    obs0 = sf[o:o + b * m].reshape((b, m)); o += b * m
-    obs_vel = sf[o:o + b * m].reshape((b, m)); o += b * m
-    sc = sf[o:o + 12]
+    q_min = sf[o : o + n]
+    o += n
+    q_max = sf[o : o + n]
+    o += n
+    v_max = sf[o : o + n]
+    o += n
+    center = sf[o : o + m]
+    o += m
+    tu = sf[o : o + m]
+    o += m
+    tv = sf[o : o + m]
+    o += m
+    radii = sf[o : o + a]
+    o += a
+    obs0 = sf[o : o + b * m].reshape((b, m))
+    o += b * m
+    obs_vel = sf[o : o + b * m].reshape((b, m))
+    o += b * m
+    sc = sf[o : o + 12]
     d = w[0:k]
-    mu = w[k:2 * k]
-    lb = w[2 * k:2 * k + n]
-    ub = w[2 * k + n:2 * k + 2 * n]
+    mu = w[k : 2 * k]
+    lb = w[2 * k : 2 * k + n]
+    ub = w[2 * k + n : 2 * k + 2 * n]
     e = 2 * k + 2 * n
-    clearance = w[e:e + a * b]
-    qdot = w[e + a * b:e + a * b + n]
-    assemble(q, t, Jf, Pf, axes, q_min, q_max, v_max, sc[0], sc[1], center, tu, tv, sc[2], sc[3], sc[4],
-             radii, obs0, obs_vel, sc[5], code, sc[6], sc[7], sc[8], sc[9], C, d, mu, lb, ub, clearance)
+    clearance = w[e : e + a * b]
+    qdot = w[e + a * b : e + a * b + n]
+    assemble(
+        q,
+        t,
+        Jf,
+        Pf,
+        axes,
+        q_min,
+        q_max,
+        v_max,
+        sc[0],
+        sc[1],
+        center,
+        tu,
+        tv,
+        sc[2],
+        sc[3],
+        sc[4],
+        radii,
+        obs0,
+        obs_vel,
+        sc[5],
+        code,
+        sc[6],
+        sc[7],
+        sc[8],
+        sc[9],
+        C,
+        d,
+        mu,
+        lb,
+        ub,
+        clearance,
+    )
     v, steps, res = newton_steps(C, d, mu, lam, lb, ub, m, max_steps, sc[10], sc[11])
     for j in range(n):
         qdot[j] = v[j]

@@ -60,13 +60,13 @@ class Cylinder(Obstacle):
     def signed_distance(self, points: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Signed distance [m], shape (a,), and its unit gradient, shape (a, 3)."""
         p = np.asarray(points, dtype=float) - self.center_at(t)
-        h = p @ self.axis                                   # axial coordinate
+        h = p @ self.axis  # axial coordinate
         radial = p - h[:, None] * self.axis
         r = np.linalg.norm(radial, axis=1)
         e_r = np.where((r > 1e-12)[:, None], radial / np.maximum(r, 1e-12)[:, None], self._perp)
         e_h = np.where(h >= 0, 1.0, -1.0)[:, None] * self.axis
-        dr = r - self.radius                                # > 0 outside the side surface
-        dz = np.abs(h) - 0.5 * self.height                  # > 0 beyond a cap
+        dr = r - self.radius  # > 0 outside the side surface
+        dz = np.abs(h) - 0.5 * self.height  # > 0 beyond a cap
         rim = (dr > 0) & (dz > 0)
         rim_dist = np.hypot(np.maximum(dr, 0), np.maximum(dz, 0))
         side = ~rim & (dr >= dz)
@@ -86,5 +86,7 @@ class Cylinder(Obstacle):
         return Proximity(dist[:, None], normal[:, None, :], witness[:, None, :], vel)
 
     def __repr__(self) -> str:
-        return (f"Cylinder(center={self.center.tolist()}, radius={self.radius}, height={self.height}, "
-                f"axis={self.axis.tolist()}, velocity={self.velocity.tolist()})")
+        return (
+            f"Cylinder(center={self.center.tolist()}, radius={self.radius}, height={self.height}, "
+            f"axis={self.axis.tolist()}, velocity={self.velocity.tolist()})"
+        )

@@ -22,7 +22,9 @@ class PointSet(Obstacle):
             raise InvalidInput(f"obstacle points must be a non-empty (b, 2) or (b, 3) array, got {points!r}")
         self.points0 = p
         self.dim = p.shape[1]
-        self.velocity = np.zeros(self.dim) if velocity is None else as_vector(velocity, self.dim, "obstacle velocity")
+        self.velocity = (
+            np.zeros(self.dim) if velocity is None else as_vector(velocity, self.dim, "obstacle velocity")
+        )
 
     @property
     def count(self) -> int:

@@ -24,8 +24,12 @@ class Sphere(Obstacle):
 
     def __init__(self, center, radius: float, velocity=None):
         self.center = as_vector(center, 3, "sphere center")
-        if isinstance(radius, bool) or not isinstance(radius, (int, float)) or not np.isfinite(radius) \
-                or radius <= 0:
+        if (
+            isinstance(radius, bool)
+            or not isinstance(radius, (int, float))
+            or not np.isfinite(radius)
+            or radius <= 0
+        ):
             raise InvalidInput(f"sphere radius must be a positive number [m], got {radius!r}")
         self.radius = float(radius)
         self.velocity = np.zeros(3) if velocity is None else as_vector(velocity, 3, "sphere velocity")
@@ -53,5 +57,6 @@ class Sphere(Obstacle):
         return Proximity((norm - self.radius)[:, None], normal[:, None, :], witness[:, None, :], vel)
 
     def __repr__(self) -> str:
-        return (f"Sphere(center={self.center.tolist()}, radius={self.radius}, "
-                f"velocity={self.velocity.tolist()})")
+        return (
+            f"Sphere(center={self.center.tolist()}, radius={self.radius}, velocity={self.velocity.tolist()})"
+        )

@@ -59,7 +59,9 @@ class ClassK:
         except Exception as exc:  # a user callable may raise anything
             raise InvalidClassK(f"class-K callable failed on an array of distances: {exc}") from exc
         if values.shape != _CHECK_GRID.shape or not np.all(np.isfinite(values)):
-            raise InvalidClassK("class-K callable must map an array of |D| to finite values of the same shape")
+            raise InvalidClassK(
+                "class-K callable must map an array of |D| to finite values of the same shape"
+            )
         if abs(values[0]) > 1e-12:
             raise InvalidClassK(f"class-K function must satisfy g(0) = 0, got g(0) = {values[0]!r}")
         if not np.all(np.diff(values) > 0):

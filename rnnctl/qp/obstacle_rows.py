@@ -63,4 +63,6 @@ def obstacle_rows(
     G = -np.einsum("abm,amn->abn", normal, kin.point_jacobians)
     h = class_k.signed(D) - np.einsum("abm,abm->ab", normal, velocity)
     b = dist.shape[1]
-    return ObstacleRows(G.reshape(a * b, n), h.reshape(a * b), clearance.reshape(a * b), witness.reshape(a * b, m))
+    return ObstacleRows(
+        G.reshape(a * b, n), h.reshape(a * b), clearance.reshape(a * b), witness.reshape(a * b, m)
+    )

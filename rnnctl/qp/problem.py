@@ -96,7 +96,9 @@ class ControlProblem:
         self.target = target
         self.parameters = parameters or ControlParameters()
         if target.dim != robot.m:
-            raise InvalidInput(f"target has dimension {target.dim} but {robot.name}'s task space has {robot.m}")
+            raise InvalidInput(
+                f"target has dimension {target.dim} but {robot.name}'s task space has {robot.m}"
+            )
         for i, ob in enumerate(self.obstacles):
             if ob.dim != robot.m:
                 raise InvalidInput(
@@ -113,8 +115,9 @@ class ControlProblem:
 
     def clearances(self, kin: Kinematics, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Clearance |O_j A_i| − r_i and witness points for every pair, with or without avoidance."""
-        rows = obstacle_rows(kin, self.robot.radii, self.obstacles, t, self.parameters.safety_distance,
-                             self.parameters.class_k)
+        rows = obstacle_rows(
+            kin, self.robot.radii, self.obstacles, t, self.parameters.safety_distance, self.parameters.class_k
+        )
         return rows.clearance, rows.witness
 
     def build(self, q: np.ndarray, t: float) -> TickQP:

@@ -36,8 +36,7 @@ class CriticalPoint:
         offset = np.asarray(self.offset, dtype=float).reshape(-1)
         if offset.shape != (3,) or not np.all(np.isfinite(offset)):
             raise RobotModelError(
-                f"critical point {self.name!r}: offset must be 3 finite numbers [m], "
-                f"got {self.offset!r}"
+                f"critical point {self.name!r}: offset must be 3 finite numbers [m], got {self.offset!r}"
             )
         if not np.isfinite(self.radius) or self.radius < 0:
             raise RobotModelError(
@@ -60,8 +59,9 @@ class CriticalPoint:
             if not isinstance(entry.get(key), str):
                 raise RobotModelError(f"{where}: key {key!r} must be a string, got {entry.get(key)!r}")
         offset = entry.get("offset", [0.0, 0.0, 0.0])
-        if not (isinstance(offset, list) and len(offset) == 3
-                and all(isinstance(v, (int, float)) for v in offset)):
+        if not (
+            isinstance(offset, list) and len(offset) == 3 and all(isinstance(v, (int, float)) for v in offset)
+        ):
             raise RobotModelError(
                 f"{where} ({entry['name']}): offset must be a list of 3 numbers [m], got {offset!r}"
             )

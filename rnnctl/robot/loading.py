@@ -35,8 +35,17 @@ from rnnctl.exceptions import RobotModelError
 from rnnctl.robot.critical_points import CriticalPoint
 from rnnctl.robot.robot import Robot, model_from_urdf
 
-_SPEC_KEYS = {"name", "urdf", "task_frame", "task_offset", "task_axes", "critical_points", "description",
-              "locked_joints", "locked_positions"}
+_SPEC_KEYS = {
+    "name",
+    "urdf",
+    "task_frame",
+    "task_offset",
+    "task_axes",
+    "critical_points",
+    "description",
+    "locked_joints",
+    "locked_positions",
+}
 
 
 def models_dir() -> Path:
@@ -96,8 +105,11 @@ def _lock_joints(model: pin.Model, spec: Mapping[str, Any], spec_path: Path) -> 
                 + ", ".join(valid)
             )
     values = spec.get("locked_positions", [0.0] * len(names))
-    if not (isinstance(values, list) and len(values) == len(names)
-            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)):
+    if not (
+        isinstance(values, list)
+        and len(values) == len(names)
+        and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+    ):
         raise RobotModelError(
             f"{spec_path}: locked_positions must be {len(names)} numbers (one per locked joint), "
             f"got {values!r}"
@@ -129,7 +141,9 @@ def robot_from_spec(spec: Mapping[str, Any], spec_path: Path) -> Robot:
     model = _lock_joints(model_from_urdf(_resolve_urdf(spec["urdf"], spec_path)), spec, spec_path)
     offset = spec.get("task_offset", [0.0, 0.0, 0.0])
     axes = spec.get("task_axes", [0, 1, 2])
-    if not (isinstance(offset, list) and len(offset) == 3 and all(isinstance(v, (int, float)) for v in offset)):
+    if not (
+        isinstance(offset, list) and len(offset) == 3 and all(isinstance(v, (int, float)) for v in offset)
+    ):
         raise RobotModelError(f"{spec_path}: task_offset must be 3 numbers [m], got {offset!r}")
     if not (isinstance(axes, list) and all(isinstance(v, int) for v in axes)):
         raise RobotModelError(f"{spec_path}: task_axes must be a list of axis indices, got {axes!r}")

@@ -76,10 +76,13 @@ class Robot:
         if len({cp.name for cp in self.critical_points}) != len(self.critical_points):
             raise RobotModelError(f"{self.name}: critical point names must be unique")
         valid = [f.name for f in model.frames]
-        self.task_frame_id = self._add_point_frame("rnnctl_task", task_frame, task_offset, valid, "task frame")
+        self.task_frame_id = self._add_point_frame(
+            "rnnctl_task", task_frame, task_offset, valid, "task frame"
+        )
         self.point_frame_ids = [
-            self._add_point_frame(f"rnnctl_cp_{cp.name}", cp.frame, cp.offset, valid,
-                                  f"critical point {cp.name!r}")
+            self._add_point_frame(
+                f"rnnctl_cp_{cp.name}", cp.frame, cp.offset, valid, f"critical point {cp.name!r}"
+            )
             for cp in self.critical_points
         ]
         self.data = self.model.createData()
@@ -94,7 +97,9 @@ class Robot:
                 "limits (lower < upper) in the URDF"
             )
         if not np.all(np.isfinite(self.v_max) & (self.v_max > 0)):
-            raise RobotModelError(f"{self.name}: every joint needs a positive velocity limit, got {self.v_max}")
+            raise RobotModelError(
+                f"{self.name}: every joint needs a positive velocity limit, got {self.v_max}"
+            )
         self.joint_names = [self.model.names[i] for i in range(1, self.model.njoints)]
 
     def _add_point_frame(self, new_name, frame, offset, valid, context) -> int:
@@ -104,8 +109,9 @@ class Robot:
         offset = np.asarray(offset, dtype=float).reshape(3)
         placement = parent.placement * pin.SE3(np.eye(3), offset)
         return self.model.addFrame(
-            pin.Frame(new_name, parent.parentJoint, self.model.getFrameId(frame), placement,
-                      pin.FrameType.OP_FRAME)
+            pin.Frame(
+                new_name, parent.parentJoint, self.model.getFrameId(frame), placement, pin.FrameType.OP_FRAME
+            )
         )
 
     @property

@@ -25,7 +25,9 @@ def compute_metrics(scenario: Scenario, robot: Robot, solver: Solver, log, wall_
         late = t >= 0.5 - 1e-12
         min_late = float(per_tick[late].min()) if late.any() else float("nan")
         bad = np.flatnonzero(per_tick < d - SAFETY_TOLERANCE)
-        recovered = float(t[bad[-1] + 1]) if bad.size and bad[-1] + 1 < len(t) else (0.0 if not bad.size else None)
+        recovered = (
+            float(t[bad[-1] + 1]) if bad.size and bad[-1] + 1 < len(t) else (0.0 if not bad.size else None)
+        )
     else:
         min_clear, min_time, min_late, recovered = float("inf"), 0.0, float("inf"), 0.0
     joint_violation = np.maximum(np.maximum(log.q - robot.q_max, robot.q_min - log.q), 0.0).max()

@@ -11,8 +11,14 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 #: File names written by :func:`plot_run` for every run (3-D runs add path3d/snapshots3d).
-FIGURES = ("tracking_error.png", "clearance.png", "joint_velocities.png", "joint_angles.png",
-           "lambda2.png", "snapshots.png")
+FIGURES = (
+    "tracking_error.png",
+    "clearance.png",
+    "joint_velocities.png",
+    "joint_angles.png",
+    "lambda2.png",
+    "snapshots.png",
+)
 
 
 def _save(fig, path: Path) -> Path:
@@ -57,8 +63,10 @@ def plot_run(result, out_dir: Path) -> list[Path]:
     ax.legend(fontsize=8)
     paths.append(_save(fig, out_dir / "clearance.png"))
 
-    for fname, data, ylabel in (("joint_velocities.png", log.qdot, "θ̇ [rad/s]"),
-                                ("joint_angles.png", log.q, "θ [rad]")):
+    for fname, data, ylabel in (
+        ("joint_velocities.png", log.qdot, "θ̇ [rad/s]"),
+        ("joint_angles.png", log.q, "θ [rad]"),
+    ):
         fig, ax = plt.subplots(figsize=(6, 3.5))
         for j in range(data.shape[1]):
             ax.plot(t, data[:, j], label=f"joint {j + 1}")
@@ -91,8 +99,15 @@ def _snapshots(result, path: Path, title: str) -> Path:
     for k, i in enumerate(idx):
         joints, tip = robot.positions_3d(log.q[i])
         chain = np.vstack([joints, tip])[:, axes]
-        ax.plot(chain[:, 0], chain[:, 1], "-o", color=plt.cm.viridis(k / max(len(idx) - 1, 1)), ms=2, lw=0.8,
-                alpha=0.7)
+        ax.plot(
+            chain[:, 0],
+            chain[:, 1],
+            "-o",
+            color=plt.cm.viridis(k / max(len(idx) - 1, 1)),
+            ms=2,
+            lw=0.8,
+            alpha=0.7,
+        )
     ax.plot(log.xd[:, 0], log.xd[:, 1], "k--", lw=1, label="x_d")
     ax.plot(log.x[:, 0], log.x[:, 1], "b", lw=1, label="x")
     if log.obstacle_points.size:

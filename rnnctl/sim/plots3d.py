@@ -53,7 +53,7 @@ def _draw_obstacle(ax, ob, t: float, clip_z: tuple[float, float] | None = None) 
         e1 /= np.linalg.norm(e1)
         e2 = np.cross(axis, e1)
         lo, hi = -ob.height / 2, ob.height / 2
-        if clip_z is not None and abs(axis[2]) > 0.99:      # a tall vertical cylinder: draw the part in view
+        if clip_z is not None and abs(axis[2]) > 0.99:  # a tall vertical cylinder: draw the part in view
             lo = max(lo, (clip_z[0] - c[2]) * np.sign(axis[2]))
             hi = min(hi, (clip_z[1] - c[2]) * np.sign(axis[2]))
             lo, hi = min(lo, hi), max(lo, hi)
@@ -117,8 +117,10 @@ def plot_3d(result, out_dir: Path) -> list[Path]:
     for ob in scenario.obstacles:
         _draw_obstacle(ax, ob, float(traj.t[-1]), z_range)
     _equal_axes(ax, arm)
-    ax.set_title(f"{scenario.name}: arm snapshots, min clearance "
-                 f"{result.metrics.get('min_clearance_m', float('nan')):.3f} m")
+    ax.set_title(
+        f"{scenario.name}: arm snapshots, min clearance "
+        f"{result.metrics.get('min_clearance_m', float('nan')):.3f} m"
+    )
     ax.legend(loc="upper left", fontsize=7)
     path = out_dir / "snapshots3d.png"
     fig.savefig(path, dpi=130, bbox_inches="tight")

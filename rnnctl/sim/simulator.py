@@ -88,10 +88,18 @@ def simulate(
     r = problem.n_rows
     b = problem.obstacle_count
     log = Trajectory(
-        t=np.arange(ticks) * dt, q=np.empty((ticks, n)), qdot=np.empty((ticks, n)), x=np.empty((ticks, m)),
-        xd=np.empty((ticks, m)), critical_points=np.empty((ticks, a, m)), obstacle_points=np.empty((ticks, b, m)),
-        clearance=np.empty((ticks, rows)), witness_points=np.empty((ticks, rows, m)),
-        lambda1=np.zeros((ticks, m)), lambda2=np.zeros((ticks, r)), infeasible=np.zeros(ticks, bool),
+        t=np.arange(ticks) * dt,
+        q=np.empty((ticks, n)),
+        qdot=np.empty((ticks, n)),
+        x=np.empty((ticks, m)),
+        xd=np.empty((ticks, m)),
+        critical_points=np.empty((ticks, a, m)),
+        obstacle_points=np.empty((ticks, b, m)),
+        clearance=np.empty((ticks, rows)),
+        witness_points=np.empty((ticks, rows, m)),
+        lambda1=np.zeros((ticks, m)),
+        lambda2=np.zeros((ticks, r)),
+        infeasible=np.zeros(ticks, bool),
         tick_time=np.empty(ticks),
     )
     q = scenario.q0.astype(float).copy()

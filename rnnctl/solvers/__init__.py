@@ -19,8 +19,9 @@ def available_solvers() -> list[str]:
     return ["rnn", "rnn-paper", "osqp", "proxqp", *sorted(others)]
 
 
-def make_solver(name: str, control_dt: float = 1e-3, rnn_settings: RNNSettings | None = None,
-                settings: str = "high") -> Solver:
+def make_solver(
+    name: str, control_dt: float = 1e-3, rnn_settings: RNNSettings | None = None, settings: str = "high"
+) -> Solver:
     """A solver by name.
 
     Args:
@@ -44,6 +45,14 @@ def make_solver(name: str, control_dt: float = 1e-3, rnn_settings: RNNSettings |
 
 
 __all__ = [
-    "OSQPSolver", "ProxQPSolver", "QPSolver", "QpsolversBackend", "RNN", "RNNSettings",
-    "SETTINGS_PRESETS", "Solver", "available_solvers", "make_solver",
+    "OSQPSolver",
+    "ProxQPSolver",
+    "QPSolver",
+    "QpsolversBackend",
+    "RNN",
+    "RNNSettings",
+    "SETTINGS_PRESETS",
+    "Solver",
+    "available_solvers",
+    "make_solver",
 ]

@@ -26,7 +26,7 @@ class Solver(ABC):
     def step(self, problem: qpsolvers.Problem) -> qpsolvers.Solution:
         """Solve (or, for the RNN, advance towards) this tick's QP, warm-started."""
 
-    def reset(self) -> None:
+    def reset(self) -> None:  # noqa: B027 - stateless solvers need not override it
         """Forget the state carried between ticks (a new run starts)."""
 
     def describe(self) -> dict:

@@ -67,8 +67,8 @@ class _OSQPWorkspace(Workspace):
             k, r = self.m_eq, self.m_in
             sol.x = np.array(res.x)
             sol.y = np.array(res.y[:k])
-            sol.z = np.array(res.y[k:k + r]) if r else None
-            sol.z_box = np.array(res.y[k + r:])
+            sol.z = np.array(res.y[k : k + r]) if r else None
+            sol.z_box = np.array(res.y[k + r :])
         sol.extras = {"status": str(res.info.status), "iterations": int(res.info.iter)}
         return sol
 

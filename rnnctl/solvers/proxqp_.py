@@ -19,14 +19,22 @@ SOFT_MAX_ITERATIONS = 100_000
 
 
 class _ProxQPWorkspace(Workspace):
-    def __init__(self, problem: qpsolvers.Problem, eps_abs: float | None, warm: bool = True,
-                 max_iter: int = MAX_ITERATIONS):
+    def __init__(
+        self,
+        problem: qpsolvers.Problem,
+        eps_abs: float | None,
+        warm: bool = True,
+        max_iter: int = MAX_ITERATIONS,
+    ):
         self.n = problem.P.shape[0]
         self.n_eq = problem.A.shape[0]
         self.n_in = 0 if problem.G is None else problem.G.shape[0]
         self.qp = proxqp.dense.QP(self.n, self.n_eq, self.n_in, True)
-        self.qp.settings.initial_guess = (proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT if warm
-                                          else proxqp.InitialGuess.NO_INITIAL_GUESS)
+        self.qp.settings.initial_guess = (
+            proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+            if warm
+            else proxqp.InitialGuess.NO_INITIAL_GUESS
+        )
         if eps_abs is not None:
             self.qp.settings.eps_abs = eps_abs
             self.qp.settings.eps_rel = 0.0
@@ -64,7 +72,7 @@ class _ProxQPWorkspace(Workspace):
             sol.y = np.array(res.y)
             z = np.array(res.z)
             sol.z = z[: self.n_in] if self.n_in else None
-            sol.z_box = z[self.n_in:]
+            sol.z_box = z[self.n_in :]
         sol.extras = {"status": str(status), "iterations": int(res.info.iter)}
         return sol
 

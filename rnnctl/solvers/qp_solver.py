@@ -54,8 +54,12 @@ class QPSolver(Solver):
         self.last_feasible = True
 
     def describe(self) -> dict:
-        return {"name": self.name, "settings": self.settings, "eps_abs": self.eps_abs,
-                "feasibility_tolerance": self.feasibility_tolerance}
+        return {
+            "name": self.name,
+            "settings": self.settings,
+            "eps_abs": self.eps_abs,
+            "feasibility_tolerance": self.feasibility_tolerance,
+        }
 
     @abstractmethod
     def make_workspace(self, problem: qpsolvers.Problem, kind: str) -> Workspace:

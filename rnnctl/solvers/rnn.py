@@ -67,7 +67,13 @@ class RNNSettings:
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise InvalidInput(f"RNN {name} must be positive, got {value!r}")
-        for name in ("tolerance", "tracking_leak", "safety_leak", "implicit_scale", "infeasibility_tolerance"):
+        for name in (
+            "tolerance",
+            "tracking_leak",
+            "safety_leak",
+            "implicit_scale",
+            "infeasibility_tolerance",
+        ):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise InvalidInput(f"RNN {name} must be >= 0, got {value!r}")
@@ -85,7 +91,14 @@ def _arrays(problem: qpsolvers.Problem):
         G, h = np.zeros((0, n)), np.zeros(0)
     else:
         G, h = np.ascontiguousarray(problem.G, dtype=float), np.ascontiguousarray(problem.h, dtype=float)
-    return A, np.asarray(problem.b, dtype=float), G, h, np.asarray(problem.lb, float), np.asarray(problem.ub, float)
+    return (
+        A,
+        np.asarray(problem.b, dtype=float),
+        G,
+        h,
+        np.asarray(problem.lb, float),
+        np.asarray(problem.ub, float),
+    )
 
 
 class RNN(Solver):
@@ -135,12 +148,19 @@ class RNN(Solver):
             return self._solution(problem, A, b, G, lb, ub, self.qd.copy(), s.substeps, np.nan)
         C, d, mu = kernels.stack_constraints(A, b, G, h, s.tracking_leak, s.safety_leak)
         lam = np.concatenate([self.lam1, self.lam2])
-        v, steps, res = kernels.newton_steps(C, d, mu, lam, lb, ub, m, s.substeps, s.tolerance, self._regularisation)
+        v, steps, res = kernels.newton_steps(
+            C, d, mu, lam, lb, ub, m, s.substeps, s.tolerance, self._regularisation
+        )
         self.lam1, self.lam2, self.qd = lam[:m], lam[m:], v
         return self._solution(problem, A, b, G, lb, ub, v, steps, res)
 
-    def solve(self, problem: qpsolvers.Problem, tolerance: float = 1e-9, max_steps: int = 500,
-              warm_start: bool = True) -> qpsolvers.Solution:
+    def solve(
+        self,
+        problem: qpsolvers.Problem,
+        tolerance: float = 1e-9,
+        max_steps: int = 500,
+        warm_start: bool = True,
+    ) -> qpsolvers.Solution:
         """Solve mode: iterate on the frozen QP (11), without leaks, until the KKT residual
         ‖P(λ + ∇φ) − λ‖∞ ≤ ``tolerance`` (``newton``) or the dual/primal residuals do
         (``paper``, checked every ``substeps`` Euler steps). ``found`` is False if
@@ -165,7 +185,9 @@ class RNN(Solver):
             return sol
         C, d, mu = kernels.stack_constraints(A, b, G, h, 0.0, 0.0)
         lam = np.concatenate([self.lam1, self.lam2])
-        v, steps, res = kernels.newton_steps(C, d, mu, lam, lb, ub, m, max_steps, tolerance, self._regularisation)
+        v, steps, res = kernels.newton_steps(
+            C, d, mu, lam, lb, ub, m, max_steps, tolerance, self._regularisation
+        )
         self.lam1, self.lam2, self.qd = lam[:m], lam[m:], v
         sol = self._solution(problem, A, b, G, lb, ub, v, steps, res)
         sol.found = bool(res <= tolerance)

@@ -239,7 +239,6 @@ def euler_steps(A, b, G, h, lb, ub, qd, lam1, lam2, substeps, step_ratio):
     """
     m, n = A.shape
     r = G.shape[0]
-    u = np.empty(n)
     dv = np.empty(n)
     d1 = np.empty(m)
     d2 = np.empty(r)
