@@ -271,8 +271,7 @@ class _RNNCore:
             leaks, steps_max, tol = (0.0, 0.0), 500, self.tolerance
         reg = rnn._regularisation
         t0 = time.perf_counter_ns()
-        C, d, mu = kernels.stack_constraints(A, b, G, h, *leaks)
-        v, steps, res = kernels.newton_steps(C, d, mu, lam, lb, ub, m, steps_max, tol, reg)
+        v, steps, res = kernels.rnn_tick(A, b, G, h, lb, ub, lam, *leaks, steps_max, tol, reg)
         dt = time.perf_counter_ns() - t0
         rnn.lam1, rnn.lam2, rnn.qd = lam[:m], lam[m:], v
         sol = rnn._solution(problem, A, b, G, lb, ub, v, steps, res)

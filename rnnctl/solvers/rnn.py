@@ -146,10 +146,10 @@ class RNN(Solver):
             ratio = self.control_dt / s.substeps / s.epsilon
             kernels.euler_steps(A, b, G, h, lb, ub, self.qd, self.lam1, self.lam2, s.substeps, ratio)
             return self._solution(problem, A, b, G, lb, ub, self.qd.copy(), s.substeps, np.nan)
-        C, d, mu = kernels.stack_constraints(A, b, G, h, s.tracking_leak, s.safety_leak)
         lam = np.concatenate([self.lam1, self.lam2])
-        v, steps, res = kernels.newton_steps(
-            C, d, mu, lam, lb, ub, m, s.substeps, s.tolerance, self._regularisation
+        leaks = (s.tracking_leak, s.safety_leak)
+        v, steps, res = kernels.rnn_tick(
+            A, b, G, h, lb, ub, lam, *leaks, s.substeps, s.tolerance, self._regularisation
         )
         self.lam1, self.lam2, self.qd = lam[:m], lam[m:], v
         return self._solution(problem, A, b, G, lb, ub, v, steps, res)

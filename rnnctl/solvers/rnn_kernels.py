@@ -270,3 +270,14 @@ def euler_steps(A, b, G, h, lb, ub, qd, lam1, lam2, substeps, step_ratio):
             lam1[i] += step_ratio * d1[i]
         for i in range(r):
             lam2[i] += step_ratio * d2[i]
+
+
+@njit(cache=True)
+def rnn_tick(A, b, G, h, lb, ub, lam, mu1, mu2, max_steps, tol, reg):
+    """One control tick of the default network in one compiled call.
+
+    :func:`stack_constraints` then :func:`newton_steps` (λ = (λ1, λ2) updated in place);
+    one call instead of two saves the second dispatch and its argument boxing.
+    """
+    C, d, mu = stack_constraints(A, b, G, h, mu1, mu2)
+    return newton_steps(C, d, mu, lam, lb, ub, A.shape[0], max_steps, tol, reg)
