@@ -21,7 +21,7 @@ test: install
 	cd tests && ../$(BIN)/python -m pytest -q -p no:cacheprovider
 
 bench: install
-	$(BIN)/rnnctl bench --out benchmarks
+	$(BIN)/rnnctl bench --duration 3 --window 500 --timeout 120 --out benchmarks
 
 lint: $(BIN)/python
 	$(BIN)/python -m pip install -q ruff

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from rnnctl.exceptions import InvalidInput
-from rnnctl.obstacles.obstacle import Obstacle, Proximity, as_vector
+from rnnctl.obstacles.obstacle import Proximity, TranslatingShape, as_vector
 
 
 def _positive(value, what: str) -> float:
@@ -14,7 +14,7 @@ def _positive(value, what: str) -> float:
     return float(value)
 
 
-class Cylinder(Obstacle):
+class Cylinder(TranslatingShape):
     """A solid cylinder with flat caps, centre c(t) = c + v t (the middle of its axis).
 
     Each critical point A is paired with one row: its signed distance to the surface
@@ -45,17 +45,6 @@ class Cylinder(Obstacle):
         helper = np.eye(3)[int(np.argmin(np.abs(self.axis)))]
         perp = helper - (helper @ self.axis) * self.axis
         self._perp = perp / np.linalg.norm(perp)
-
-    @property
-    def count(self) -> int:
-        return 1
-
-    def center_at(self, t: float) -> np.ndarray:
-        """Centre at time ``t`` [s], shape (3,), in [m]."""
-        return self.center + self.velocity * t
-
-    def reference_points(self, t: float) -> np.ndarray:
-        return self.center_at(t)[None, :]
 
     def signed_distance(self, points: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Signed distance [m], shape (a,), and its unit gradient, shape (a, 3)."""

@@ -71,3 +71,24 @@ class Obstacle(ABC):
     @abstractmethod
     def reference_points(self, t: float) -> np.ndarray:
         """Points that locate the obstacle at ``t`` (for logs and figures), shape (count, dim)."""
+
+
+class TranslatingShape(Obstacle):
+    """A rigid shape moving at constant velocity: centre c(t) = c + v t, one row per point.
+
+    Subclasses set ``center`` and ``velocity`` (shape (3,)) and implement :meth:`proximity`.
+    """
+
+    center: np.ndarray
+    velocity: np.ndarray
+
+    @property
+    def count(self) -> int:
+        return 1
+
+    def center_at(self, t: float) -> np.ndarray:
+        """Centre at time ``t`` [s], shape (3,), in [m]."""
+        return self.center + self.velocity * t
+
+    def reference_points(self, t: float) -> np.ndarray:
+        return self.center_at(t)[None, :]

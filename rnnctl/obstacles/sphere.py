@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from rnnctl.exceptions import InvalidInput
-from rnnctl.obstacles.obstacle import Obstacle, Proximity, as_vector, unit_or_default
+from rnnctl.obstacles.obstacle import Proximity, TranslatingShape, as_vector, unit_or_default
 
 
-class Sphere(Obstacle):
+class Sphere(TranslatingShape):
     """A solid ball of centre c(t) = c + v t and radius R.
 
     Each critical point is paired with one row: its signed distance to the surface,
@@ -33,17 +33,6 @@ class Sphere(Obstacle):
             raise InvalidInput(f"sphere radius must be a positive number [m], got {radius!r}")
         self.radius = float(radius)
         self.velocity = np.zeros(3) if velocity is None else as_vector(velocity, 3, "sphere velocity")
-
-    @property
-    def count(self) -> int:
-        return 1
-
-    def center_at(self, t: float) -> np.ndarray:
-        """Centre at time ``t`` [s], shape (3,), in [m]."""
-        return self.center + self.velocity * t
-
-    def reference_points(self, t: float) -> np.ndarray:
-        return self.center_at(t)[None, :]
 
     def proximity(self, points: np.ndarray, t: float) -> Proximity:
         points = np.asarray(points, dtype=float)
