@@ -18,7 +18,7 @@
 
   Collision geometry: one simple cylinder per link (radius 50-75 mm), approximating the
   housings; the critical points of iiwa14.toml use the same radii. Masses and inertias are
-  rough placeholders (this model is used for kinematics only).
+  nominal values that rnnctl never reads (kinematic control only).
 -->
 <robot name="iiwa14">
   <link name="base_link">
