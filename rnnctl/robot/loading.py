@@ -50,7 +50,13 @@ _SPEC_KEYS = {
 
 def models_dir() -> Path:
     """Folder of the robot models shipped with rnnctl."""
-    return Path(str(importlib.resources.files("rnnctl.models")))
+    try:
+        return Path(str(importlib.resources.files("rnnctl.models")))
+    except ModuleNotFoundError:
+        # Run in place from a source checkout (``python -m rnnctl.demo`` in the repository
+        # root shadows the installed package): ``robots/`` is installed as rnnctl.models,
+        # but here it is still the top-level folder beside the package.
+        return Path(__file__).resolve().parents[2] / "robots"
 
 
 def shipped_robots() -> list[str]:
