@@ -169,3 +169,31 @@ def test_console_script_from_any_directory(tmp_path):
     )
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_python_m_from_the_repository_root():
+    """In the source checkout's root, ``python -m rnnctl`` imports the source tree (where
+    robots/ is not yet rnnctl.models) and must still find the robot models."""
+    root = Path(__file__).resolve().parents[1]
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rnnctl",
+            "simulate",
+            "single-obstacle",
+            "--duration",
+            "0.05",
+            "--no-figures",
+            "--out",
+            str(root / "out" / "test-python-m"),
+        ],
+        cwd=root,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "single-obstacle [rnn]" in proc.stdout
