@@ -26,6 +26,7 @@ from rnnctl.obstacles.point_set import PointSet
 from rnnctl.qp.problem import ControlProblem
 from rnnctl.qp.targets import Circle, FixedPoint
 from rnnctl.solvers.rnn import RNNSettings
+from rnnctl.solvers.rnn_kernels import workspace_size
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -152,7 +153,7 @@ def _work_size(sp: _Spec) -> tuple[int, int]:
     """(rows k of C, length of the work vector)."""
     n, m, a, b = sp.q_min.shape[0], sp.axes.shape[0], sp.radii.shape[0], sp.obs0.shape[0]
     k = m + sp.rows
-    return k, 2 * k + 3 * n + a * b + 2
+    return k, 2 * k + 3 * n + a * b + workspace_size(k, n) + 2
 
 
 class FastController:

@@ -3,16 +3,16 @@ r"""Compiled tick of the fast controller: assemble (11b)–(11d) in place, then 
 One call of :func:`tick` takes the Pinocchio frame data of a tick (task and critical-point
 positions and LOCAL_WORLD_ALIGNED Jacobians), builds b of (11b), the box (11c) and the
 point-obstacle rows (11d) into preallocated buffers exactly as :mod:`rnnctl.qp` does, and
-advances the network state with :func:`rnnctl.solvers.rnn_kernels.newton_steps`.
+advances the network state with :func:`rnnctl.solvers.rnn_kernels.newton_steps_into`.
 :func:`tick_batch` does the same for many independent arms in one call.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
-from rnnctl.solvers.rnn_kernels import newton_steps
+from rnnctl.solvers.rnn_kernels import newton_steps_into, workspace_size
 
 #: Class-K kinds by code, in the kernel's numbering.
 CLASS_K_CODES = {"linear": 0, "quadratic": 1, "tanh": 2, "sigmoid": 3}
@@ -178,8 +178,9 @@ def tick(q, t, Jf, Pf, sf, si, lam, C, w):
         si: Packed ints: n, m, a, b, class-K code, max steps, then the m task axes.
         lam: Network state (λ1, λ2), updated in place.
         C: Buffer (m + a·b, n), or (m, n) without obstacle rows.
-        w: Work/output vector: d, μ (k each), lb, ub (n each), clearance (a·b), θ̇ (n),
-            steps, residual.
+        w: Work/output vector: d, μ (k each), lb, ub (n each), clearance (a·b), θ̇ (n), the
+            RNN's workspace (:func:`~rnnctl.solvers.rnn_kernels.workspace_size`), steps,
+            residual.
     """
     n, m, a, b, code, max_steps = si[0], si[1], si[2], si[3], si[4], si[5]
     axes = si[6 : 6 + m]
@@ -244,15 +245,21 @@ def tick(q, t, Jf, Pf, sf, si, lam, C, w):
         ub,
         clearance,
     )
-    v, steps, res = newton_steps(C, d, mu, lam, lb, ub, m, max_steps, sc[10], sc[11])
-    for j in range(n):
-        qdot[j] = v[j]
-    w[e + a * b + n] = steps
-    w[e + a * b + n + 1] = res
+    o = e + a * b + n
+    size = workspace_size(k, n)
+    iw = np.empty(k + n, dtype=np.int64)
+    steps, res = newton_steps_into(
+        C, d, mu, lam, lb, ub, m, max_steps, sc[10], sc[11], w[o : o + size], iw, qdot
+    )
+    w[o + size] = steps
+    w[o + size + 1] = res
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def tick_batch(q, t, Jf, Pf, sf, si, lam, C, w):
-    """:func:`tick` for N independent arms: every argument but ``t`` and ``si`` has a leading axis N."""
-    for p in range(q.shape[0]):
+    """:func:`tick` for N independent arms: every argument but ``t`` and ``si`` has a leading axis N.
+
+    The arms are independent, so they are spread over the CPU cores (numba ``prange``).
+    """
+    for p in prange(q.shape[0]):
         tick(q[p], t, Jf[p], Pf[p], sf[p], si, lam[p], C[p], w[p])

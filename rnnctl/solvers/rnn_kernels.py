@@ -151,16 +151,43 @@ def newton_steps(C, d, mu, lam, lb, ub, m, max_steps, tol, reg):
         (θ̇, steps taken, final ‖P(λ + ∇φ) − λ‖∞).
     """
     k, n = C.shape
-    u = np.empty(n)
-    v = np.empty(n)
-    g = np.empty(k)
-    un = np.empty(n)
-    vn = np.empty(n)
-    new = np.empty(k)
-    H = np.empty((k, k))
-    rhs = np.empty(k)
-    W = np.empty(k, dtype=np.int64)
-    F = np.empty(n, dtype=np.int64)
+    fw = np.empty(workspace_size(k, n))
+    iw = np.empty(k + n, dtype=np.int64)
+    out = np.empty(n)
+    steps, res = newton_steps_into(C, d, mu, lam, lb, ub, m, max_steps, tol, reg, fw, iw, out)
+    return out, steps, res
+
+
+@njit(cache=True)
+def workspace_size(k, n):
+    """Length of the float workspace of :func:`newton_steps_into` for k rows and n joints."""
+    return 4 * n + 3 * k + k * k
+
+
+@njit(cache=True)
+def newton_steps_into(C, d, mu, lam, lb, ub, m, max_steps, tol, reg, fw, iw, out):
+    """:func:`newton_steps` on caller-owned buffers: no allocation, θ̇ written into ``out``.
+
+    Args:
+        fw: Float workspace of length ≥ :func:`workspace_size` (k, n).
+        iw: Integer workspace of length ≥ k + n.
+        out: θ̇, shape (n,), written on return.
+
+    Returns:
+        (steps taken, final ‖P(λ + ∇φ) − λ‖∞).
+    """
+    k, n = C.shape
+    u = fw[0:n]
+    v = fw[n : 2 * n]
+    un = fw[2 * n : 3 * n]
+    vn = fw[3 * n : 4 * n]
+    o = 4 * n
+    g = fw[o : o + k]
+    new = fw[o + k : o + 2 * k]
+    rhs = fw[o + 2 * k : o + 3 * k]
+    H = fw[o + 3 * k : o + 3 * k + k * k].reshape((k, k))
+    W = iw[0:k]
+    F = iw[k : k + n]
     reg = max(reg, 1e-12)
     phi = _dual(C, d, mu, lam, lb, ub, u, v)
     steps = 0
@@ -227,7 +254,9 @@ def newton_steps(C, d, mu, lam, lb, ub, m, max_steps, tol, reg):
             u[j] = un[j]
             v[j] = vn[j]
         phi = phin
-    return v.copy(), steps, res
+    for j in range(n):
+        out[j] = v[j]
+    return steps, res
 
 
 @njit(cache=True)
