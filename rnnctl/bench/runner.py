@@ -578,6 +578,36 @@ def closed_loop_rows(rec: Recording, config: BenchConfig, progress=None) -> list
 # Fast tick and batched mode
 
 
+def _fast_row(
+    scenario: str, robot: str, mode: str, full_ns, ref_ns, err, ratio: float, settings: dict, **extra
+) -> dict:
+    """A ``fast-tick`` row: tick times [ns] of the fast controller and of ``Controller('rnn')``,
+    errors |θ̇ − θ̇*|∞ and the time ratio to the fastest exact solver."""
+    stats = _percentiles(np.array(full_ns))
+    err = np.array(err)
+    return _row(
+        kind="fast-tick",
+        scenario=scenario,
+        robot=robot,
+        solver="rnn-fast",
+        settings="-",
+        mode=mode,
+        found=True,
+        error="",
+        ticks=len(full_ns),
+        success_rate=1.0,
+        accurate_rate=float(np.mean(err <= ACCURATE)),
+        **stats,
+        call_p50_us=float(np.median(ref_ns)) / 1e3,
+        error_median=float(np.median(err)),
+        error_p95=float(np.percentile(err, 95)),
+        error_max=float(err.max()),
+        ratio=ratio,
+        solver_settings=json.dumps(settings),
+        **extra,
+    )
+
+
 def fast_tick_rows(
     rec: Recording, same_rows: list[dict], progress=None, full_scenario: Scenario | None = None
 ) -> list[dict]:
@@ -629,43 +659,33 @@ def fast_tick_rows(
                         kern.append(t4 - t3)
                         errors.append(float(np.max(np.abs(qd - xs[i]))))
                         feasible.append(bool(feas[i]))
-            stats = _percentiles(np.array(full))
             err = np.array(errors)
-            ratio = stats["time_p50_us"] / fastest["time_p50_us"] if fastest else math.nan
+            p50 = float(np.median(full)) / 1e3
+            ratio = p50 / fastest["time_p50_us"] if fastest else math.nan
+            settings = {
+                "rnn": RNN(st, sc.control_dt).describe(),
+                "time": "kinematics + assembly + RNN update (FastController.step)",
+                "call_p50_us": "Controller(problem, 'rnn').step on the same states",
+                "wall_time_s": "median kernel-only time [us] (no kinematics)",
+                "ratio": (
+                    f"time_p50 / fastest exact solver's same-QP p50 ({fastest['solver']} {fastest['mode']})"
+                    if fastest
+                    else ""
+                ),
+            }
             rows.append(
-                _row(
-                    kind="fast-tick",
-                    scenario=sc.name,
-                    robot=robot.name,
-                    solver="rnn-fast",
-                    settings="-",
-                    mode=mode,
-                    found=True,
-                    error="",
-                    ticks=len(full),
-                    success_rate=1.0,
-                    accurate_rate=float(np.mean(err <= ACCURATE)),
-                    **stats,
-                    call_p50_us=float(np.median(ref_ns)) / 1e3,
+                _fast_row(
+                    sc.name,
+                    robot.name,
+                    mode,
+                    full,
+                    ref_ns,
+                    err,
+                    ratio,
+                    settings,
                     kkt_residual_median=math.nan,
-                    error_median=float(np.median(err)),
-                    error_p95=float(np.percentile(err, 95)),
-                    error_max=float(err.max()),
                     wall_time_s=float(np.median(kern)) / 1e3,
-                    ratio=ratio,
                     **_split(err, np.array(feasible)),
-                    solver_settings=json.dumps(
-                        {
-                            "rnn": RNN(st, sc.control_dt).describe(),
-                            "time": "kinematics + assembly + RNN update (FastController.step)",
-                            "call_p50_us": "Controller(problem, 'rnn').step on the same states",
-                            "wall_time_s": "median kernel-only time [us] (no kinematics)",
-                            "ratio": f"time_p50 / fastest exact solver's same-QP p50 "
-                            f"({fastest['solver']} {fastest['mode']})"
-                            if fastest
-                            else "",
-                        }
-                    ),
                 )
             )
         except Exception as exc:
@@ -795,38 +815,26 @@ def iiwa_fast_rows(duration: float = 2.0) -> list[dict]:
                 diff.append(float(np.max(np.abs(qd - qr))))
                 err.append(float(np.max(np.abs(qd - sol.x))))
             q = q + sc.control_dt * qr
-        stats = _percentiles(np.array(full))
-        e = np.array(err)
+        settings = {
+            "rnn": RNN(st, sc.control_dt).describe(),
+            "obstacles": "3 points on the cylinder axis",
+            "safety_distance_m": 0.2,
+            "duration_s": duration,
+            "kkt_residual_median": "max |fast - Controller('rnn')| [rad/s]",
+            "ratio": "time_p50 / daqp step p50 (QP only, assembly excluded)",
+        }
+        ratio = float(np.median(full)) / float(np.median(ex_ns))
         rows.append(
-            _row(
-                kind="fast-tick",
-                scenario="iiwa-points",
-                robot=robot.name,
-                solver="rnn-fast",
-                settings="-",
-                mode=mode,
-                found=True,
-                error="",
-                ticks=len(full),
-                success_rate=1.0,
-                accurate_rate=float(np.mean(e <= ACCURATE)),
-                **stats,
-                call_p50_us=float(np.median(ref_ns)) / 1e3,
-                error_median=float(np.median(e)),
-                error_p95=float(np.percentile(e, 95)),
-                error_max=float(e.max()),
-                ratio=stats["time_p50_us"] / (float(np.median(ex_ns)) / 1e3),
+            _fast_row(
+                "iiwa-points",
+                robot.name,
+                mode,
+                full,
+                ref_ns,
+                err,
+                ratio,
+                settings,
                 kkt_residual_median=float(np.max(diff)),
-                solver_settings=json.dumps(
-                    {
-                        "rnn": RNN(st, sc.control_dt).describe(),
-                        "obstacles": "3 points on the cylinder axis",
-                        "safety_distance_m": 0.2,
-                        "duration_s": duration,
-                        "kkt_residual_median": "max |fast - Controller('rnn')| [rad/s]",
-                        "ratio": "time_p50 / daqp step p50 (QP only, assembly excluded)",
-                    }
-                ),
             )
         )
     return rows
