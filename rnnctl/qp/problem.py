@@ -113,13 +113,6 @@ class ControlProblem:
         """Number of obstacle rows a·b (0 without avoidance)."""
         return self.robot.a * self.obstacle_count if self.parameters.avoidance else 0
 
-    def clearances(self, kin: Kinematics, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Clearance |O_j A_i| − r_i and witness points for every pair, with or without avoidance."""
-        rows = obstacle_rows(
-            kin, self.robot.radii, self.obstacles, t, self.parameters.safety_distance, self.parameters.class_k
-        )
-        return rows.clearance, rows.witness
-
     def build(self, q: np.ndarray, t: float) -> TickQP:
         """QP (11) at joint angles ``q`` [rad] and time ``t`` [s]."""
         p, robot = self.parameters, self.robot

@@ -116,25 +116,6 @@ def stack_constraints(A, b, G, h, mu1, mu2):
 
 
 @njit(cache=True)
-def projected_gradient_norm(C, d, mu, lam, lb, ub, m):
-    """‖P(λ + ∇φ) − λ‖∞: zero exactly at the (regularised) dual optimum, i.e. a KKT point."""
-    k, n = C.shape
-    u = np.empty(n)
-    v = np.empty(n)
-    g = np.empty(k)
-    _dual(C, d, mu, lam, lb, ub, u, v)
-    _gradient(C, d, mu, lam, v, g)
-    worst = 0.0
-    for i in range(k):
-        step = g[i]
-        if i >= m and lam[i] + step < 0.0:
-            step = -lam[i]
-        if abs(step) > worst:
-            worst = abs(step)
-    return worst
-
-
-@njit(cache=True)
 def newton_steps(C, d, mu, lam, lb, ub, m, max_steps, tol, reg):
     """Up to ``max_steps`` linearly-implicit steps of the λ-flow; λ is updated in place.
 
