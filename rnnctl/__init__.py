@@ -38,6 +38,7 @@ from rnnctl.qp import (
     PoseTask,
     PositionTask,
     Posture,
+    SelfCollision,
 )
 from rnnctl.robot import CriticalPoint, Robot, load_robot
 from rnnctl.scenario import Scenario, load_scenario
@@ -78,6 +79,7 @@ __all__ = [
     "PoseTask",
     "PositionTask",
     "Posture",
+    "SelfCollision",
     "RNN",
     "RnnctlError",
     "RNNSettings",

@@ -76,8 +76,10 @@ class BatchedController:
         self.ib = np.repeat(a.ib[None], count, axis=0)
         self.fb = np.repeat(a.fb[None], count, axis=0)
         o = offsets(a.ib)
-        rows = FLOAT_SEGMENTS.index("rows")
+        rows, near = FLOAT_SEGMENTS.index("rows"), FLOAT_SEGMENTS.index("near")
         self.rows = self.fb[:, o[rows] : o[rows + 1]].reshape(count, -1, a.rows.shape[1])
+        self.near = self.fb[:, o[near] : o[near + 1]].reshape(count, -1, a.near.shape[1])
+        self._ib0 = a.ib.copy()  # the tables, and no pair in any row slot
         self.params = self.fb[:, : a.params.shape[0]]  # params is the first segment
         self.params[:, P_GAIN] = gain_
         self.params[:, P_ALPHA] = alpha_
@@ -88,15 +90,17 @@ class BatchedController:
         self.reset()
 
     def reset(self) -> None:
-        """Forget every arm's network state."""
+        """Forget every arm's network state (and which pair holds which row slot)."""
         a = self.assembly
+        self.ib[:] = self._ib0
         self.lam = np.zeros((self.count, a.A.shape[0] + a.G.shape[0]))
         self.out[:] = 0.0
 
     @property
     def clearance(self) -> np.ndarray:
-        """|O_j A_i| − r_i of the latest step per arm and pair, shape (N, a·b) [m]."""
-        return self.rows[:, :, 1]
+        """Each critical sphere's nearest-obstacle clearance of the latest step per arm, shape
+        (N, a) [m] (beyond the activation distance a lower bound)."""
+        return self.near[:, :, 0]
 
     @property
     def steps(self) -> np.ndarray:
@@ -118,8 +122,8 @@ class BatchedController:
         p = self.problem
         p.prepare(t)
         rnn_tick_batch(
-            q, float(t), self.J, self.oMi, self.ib, self.fb, p.target_packed, p.prims, self.lam, self.out,
-            self.status,
+            q, float(t), self.J, self.oMi, self.ib, self.fb, p.target_packed, p.prims, self.assembly.ext,
+            self.lam, self.out, self.status,
         )  # fmt: skip
         bad = np.flatnonzero(self.status != OK)
         if bad.size:

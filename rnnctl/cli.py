@@ -104,9 +104,11 @@ def guarded(command: Callable[[], int]) -> int:
     return EXIT_BAD_INPUT
 
 
-def default_out(name: str, solver: str, avoidance: bool = True) -> Path:
-    """``out/NAME-SOLVER`` (``-noavoid`` appended without avoidance), NAME slugged."""
-    return Path("out") / f"{slug(name)}-{slug(solver)}{'' if avoidance else '-noavoid'}"
+def default_out(name: str, solver: str, avoidance: bool = True, self_collision: bool = True) -> Path:
+    """``out/NAME-SOLVER`` (``-noavoid`` appended without avoidance, ``-noself`` without
+    self-collision rows), NAME slugged."""
+    tail = ("" if avoidance else "-noavoid") + ("" if self_collision else "-noself")
+    return Path("out") / f"{slug(name)}-{slug(solver)}{tail}"
 
 
 def _f(value, spec: str) -> str:
@@ -121,6 +123,9 @@ def _summary(m) -> str:
             f"{m.wall_time_s:.2f} s wall (+ {m.compile_time_s:.2f} s warm-up)",
             f"  min clearance {_f(m.min_clearance_m, '.4f')} m at t = {_f(m.min_clearance_time_s, '.3f')} s "
             f"(d = {m.safety_distance_m} m)",
+            f"  min self clearance {_f(m.min_self_clearance_m, '.4f')} m"
+            f"{' (' + ' / '.join(m.min_self_clearance_pair) + ')' if m.min_self_clearance_pair else ''}"
+            f"{'' if m.self_collision else ' (no self-collision rows)'}, unavoidable ticks {m.unavoidable_ticks}",
             f"  tracking error final {m.tracking_error_final_m:.2e} m, steady max "
             f"(t >= {m.steady_after_s:g} s) {_f(m.tracking_error_steady_max_m, '.2e')} m",
             f"  infeasible ticks {m.infeasible_ticks}, stopped {m.stopped_ticks}, joint-limit violation "
@@ -153,11 +158,15 @@ def _cmd_simulate(args) -> int:
     from rnnctl.sim.output import open_run_folder, write_run_files
 
     scenario = load_scenario(args.scenario)
-    scenario = scenario.with_overrides(duration=args.duration, avoidance=False if args.no_avoidance else None)
+    scenario = scenario.with_overrides(
+        duration=args.duration,
+        avoidance=False if args.no_avoidance else None,
+        self_collision=False if args.no_self_collision else None,
+    )
     out = (
         Path(args.out)
         if args.out is not None
-        else default_out(scenario.name, args.solver, not args.no_avoidance)
+        else default_out(scenario.name, args.solver, not args.no_avoidance, not args.no_self_collision)
     )
     stage = open_run_folder(out)  # --out is checked, and proved writable, before any work
     bar = progress_bar(scenario.name, quiet=args.quiet)
@@ -241,6 +250,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="rnn (default), rnn-paper (the paper's (15) as written), osqp, proxqp, …",
     )
     p.add_argument("--no-avoidance", action="store_true", help="drop the obstacle rows (11d)")
+    p.add_argument(
+        "--no-self-collision", action="store_true", help="drop the self-collision rows (the robot's own links)"
+    )
     p.add_argument("--duration", type=float, default=None, metavar="S", help="override the duration [s]")
     p.add_argument(
         "--out", default=None, metavar="DIR", help="output folder, replaced whole (default out/NAME-SOLVER)"

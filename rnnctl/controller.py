@@ -23,7 +23,7 @@ from numba import njit
 
 from rnnctl.exceptions import InvalidInput
 from rnnctl.qp.assembly import OK, Assembly, check_status
-from rnnctl.qp.buffers import P_CLIP, P_EQRES, P_STEPS
+from rnnctl.qp.buffers import P_CLIP, P_DROPPED, P_EQRES, P_ROWRES, P_STEPS, P_UNAVOIDABLE
 from rnnctl.qp.problem import ControlProblem, TickQP
 from rnnctl.solvers import RNN, Solver, SolverSpec, make_solver
 from rnnctl.tick import RNNTick, rnn_tick
@@ -38,27 +38,33 @@ class TickInfo:
     """What the latest tick did (overwritten every tick).
 
     Attributes:
-        infeasible: QP (11) as posed had no solution; the tracking equality yielded.
+        infeasible: QP (11) as posed had no solution: the tracking equality, or a row
+            (11d), yielded.
         stopped: The solver gave nothing usable; the command is "stop" (inside the box).
         clipped: The solver's output left the box (11c) by more than 1e-9 rad/s and was
             clipped into it.
         clip: Largest change the clip made [rad/s].
         iterations: The solver's iterations (RNN: implicit steps).
+        unavoidable: Rows (11d) that no θ̇ in the box met (a body that cannot move away
+            fast enough, e.g. an obstacle driving into the base): flagged by the assembly,
+            the same for every solver, and relaxed (see :mod:`rnnctl.qp.obstacle_rows`).
+        dropped: Pairs within the activation distance left without a row by the row budget.
         solve_time: Wall time of kinematics + assembly + solve [s].
     """
 
-    __slots__ = ("stopped", "clipped", "clip", "solve_time", "_iterations", "_infeasible", "_params", "_tol")
+    __slots__ = ("stopped", "clipped", "clip", "solve_time", "_iterations", "_infeasible", "_params", "_rnn", "_tol")
 
-    def __init__(self, params: np.ndarray | None = None, tolerance: float = 0.0):
+    def __init__(self, params: np.ndarray, rnn: bool = False, tolerance: float = 0.0):
         self.stopped = self.clipped = self._infeasible = False
         self.clip = self.solve_time = 0.0
         self._iterations = 0
-        # The RNN's tick writes its steps and |Jθ̇ − b|∞ into the assembly's params: read on use.
-        self._params, self._tol = params, tolerance
+        # The assembly writes its unavoidable and dropped counts into its params, and the
+        # RNN's tick its steps and residuals: read on use.
+        self._params, self._rnn, self._tol = params, rnn, tolerance
 
     @property
     def iterations(self) -> int:
-        return int(self._params[P_STEPS]) if self._params is not None else self._iterations
+        return int(self._params[P_STEPS]) if self._rnn else self._iterations
 
     @iterations.setter
     def iterations(self, value: int) -> None:
@@ -66,16 +72,27 @@ class TickInfo:
 
     @property
     def infeasible(self) -> bool:
-        return bool(self._params[P_EQRES] > self._tol) if self._params is not None else self._infeasible
+        if self._rnn:
+            return bool(self._params[P_EQRES] > self._tol or self._params[P_ROWRES] > self._tol)
+        return self._infeasible
 
     @infeasible.setter
     def infeasible(self, value: bool) -> None:
         self._infeasible = bool(value)
 
+    @property
+    def unavoidable(self) -> int:
+        return int(self._params[P_UNAVOIDABLE])
+
+    @property
+    def dropped(self) -> int:
+        return int(self._params[P_DROPPED])
+
     def __repr__(self) -> str:
         return (
             f"TickInfo(infeasible={self.infeasible}, stopped={self.stopped}, clipped={self.clipped}, "
-            f"clip={self.clip}, iterations={self.iterations}, solve_time={self.solve_time})"
+            f"clip={self.clip}, iterations={self.iterations}, unavoidable={self.unavoidable}, "
+            f"dropped={self.dropped}, solve_time={self.solve_time})"
         )
 
 
@@ -89,16 +106,14 @@ def _compute(robot):
 
 
 @njit(cache=True)
-def _finish(raw, box, out):
-    """Clip ``raw`` into the box into ``out``; return the largest change, or −1 if not finite."""
+def _change(raw, box):
+    """The largest change a clip of ``raw`` into the box makes, or −1 if ``raw`` is not finite."""
     change = 0.0
     for j in range(raw.shape[0]):
         x = raw[j]
         if not np.isfinite(x):
             return -1.0
-        y = min(max(x, box[0, j]), box[1, j])
-        out[j] = y
-        change = max(change, abs(y - x))
+        change = max(change, box[0, j] - x, x - box[1, j])
     return change
 
 
@@ -136,9 +151,9 @@ class Controller:
         self._rnn = RNNTick(self.assembly, solver) if isinstance(solver, RNN) else None
         self._infeasibility_tolerance = solver.settings.infeasibility_tolerance if self._rnn else 0.0
         # An RNN's TickInfo reads its steps and equality residual from the assembly's params.
-        self.info = TickInfo(self.assembly.params, self._infeasibility_tolerance) if self._rnn else TickInfo()
+        self.info = TickInfo(self.assembly.params, self._rnn is not None, self._infeasibility_tolerance)
         n = self.robot.n
-        self.command = np.zeros(n)
+        self._stop = np.zeros(n)
         self._solution: qpsolvers.Solution | None = None
         self._nq = self.robot.nq
         self._t_last = -np.inf
@@ -150,6 +165,7 @@ class Controller:
     def reset(self) -> None:
         """Forget the solver's state (the RNN's network state, warm starts) and the time."""
         self.solver.reset()
+        self.assembly.reset_slots()
         if self._rnn is not None:
             self._rnn = RNNTick(self.assembly, self.solver)
         self._t_last = -np.inf
@@ -184,18 +200,14 @@ class Controller:
             t = self._time(t)
         self._t_last = t
         start = time.perf_counter()
-        info, command, asm = self.info, self.command, self.assembly
+        info, asm = self.info, self.assembly
         if self._rnn is not None:
             self._cjj(self._model, self._data, q)  # the robot's data, read through zero-copy views
             status = self._rnn.run(q, t)
             if status:
                 check_status(status, q, t)
-            params = asm.params
-            change = params[P_CLIP]  # computed by the compiled update: 0 inside the box, −1 not finite
-            if change == 0.0:
-                command[:] = self._rnn.out
-            elif change > 0.0:
-                np.clip(self._rnn.out, asm.lb, asm.ub, out=command)
+            raw = self._rnn.out
+            change = asm.params[P_CLIP]  # computed by the compiled update: 0 inside the box, −1 not finite
         else:
             self.robot.compute(q)
             check_status(asm.fill(q, t), q, t)
@@ -208,14 +220,11 @@ class Controller:
             info.iterations = iterations
             info.infeasible = bool(extras.get("infeasible", False))
             found = bool(sol.found) and sol.x is not None
-            change = _finish(sol.x, asm.box, command) if found else -1.0
-        info.stopped = change < 0
-        if info.stopped:
-            np.clip(np.zeros_like(command), asm.lb, asm.ub, out=command)
-            change = 0.0
-        info.clip, info.clipped = change, change > CLIP_TOLERANCE
+            raw = sol.x if found else self._stop
+            change = _change(raw, asm.box) if found else -1.0
+        command = self._command(raw, change)
         info.solve_time = time.perf_counter() - start
-        return command.copy()
+        return command
 
     def _fast_path(self):
         """The common case of :meth:`step` as one closure over its arrays (no attribute look-ups).
@@ -229,6 +238,7 @@ class Controller:
         asm, rnn, problem, info = self.assembly, self._rnn, self.problem, self.info
         cjj, model, data, V = pin.computeJointJacobians, self._model, self._data, self.robot.views
         J, oMi, ib, fb, prims, lam, out = V.J, V.oMi, asm.ib, asm.fb, problem.prims, rnn.lam, rnn.out
+        ext, command_of = asm.ext, self._command
         params, nq = asm.params, (self._nq,)
         clock, isfinite, f64 = time.perf_counter, math.isfinite, np.float64
         controller = self
@@ -242,25 +252,25 @@ class Controller:
                 return None
             start = clock()
             cjj(model, data, q)
-            status = rnn_tick(q, t, J, oMi, ib, fb, problem.target_packed, prims, lam, out)
+            status = rnn_tick(q, t, J, oMi, ib, fb, problem.target_packed, prims, ext, lam, out)
             if status != OK:
                 check_status(status, q, t)
             controller._t_last = t
-            change = params[P_CLIP]  # from the compiled update: 0 inside the box, −1 not finite
-            if change == 0.0:
-                info.stopped = info.clipped = False
-                info.clip = 0.0
-                command = out.copy()
-            else:
-                command = controller._clip_or_stop(out, change)
+            command = command_of(out, params[P_CLIP])  # the update's clip: 0 inside the box, −1 not finite
             info.solve_time = clock() - start
             return command
 
         return fast
 
-    def _clip_or_stop(self, raw: np.ndarray, change: float) -> np.ndarray:
-        """The command from a raw output that left the box (change > 0) or is not finite (< 0)."""
+    def _command(self, raw: np.ndarray, change: float) -> np.ndarray:
+        """The command from the solver's raw output: itself inside the box (``change`` 0),
+        clipped into it (``change`` > 0, the largest change), or "stop" (clipped into the
+        box) when not usable (``change`` < 0); the flags go to :attr:`info`. A new array."""
         info, asm = self.info, self.assembly
+        if change == 0.0:
+            info.stopped = info.clipped = False
+            info.clip = 0.0
+            return raw.copy()
         info.stopped = change < 0
         if info.stopped:
             command, change = np.clip(np.zeros_like(raw), asm.lb, asm.ub), 0.0
@@ -306,10 +316,14 @@ class Controller:
     def last_solution(self) -> qpsolvers.Solution:
         """The solver's result on the latest tick's QP (the RNN: its network state)."""
         if self._solution is None and isinstance(self.solver, RNN):
-            self._solution = self.solver.solution_of(self.assembly.snapshot().problem, self.command)
+            asm = self.assembly
+            command = np.clip(np.nan_to_num(self._rnn.out), asm.lb, asm.ub)
+            self._solution = self.solver.solution_of(asm.snapshot().problem, command)
         return self._solution
 
     @property
     def clearance(self) -> np.ndarray:
-        """|O_j A_i| − r_i of the latest tick per (point, obstacle) pair, shape (a·b,) [m] (a view)."""
-        return self.assembly.rows[:, 1]
+        """Each critical sphere's clearance to its nearest obstacle of the latest tick, min over
+        obstacles of |O_j A_i| − r_i, shape (a,) [m] (a view; beyond the activation distance a
+        lower bound)."""
+        return self.assembly.near[:, 0]

@@ -106,6 +106,15 @@ class TableReader:
             raise self.error(key, f"expected a number >= 0{u}, got {_show(value)}")
         return float(value)
 
+    def boolean(self, key: str, default: Any = None) -> bool | None:
+        """``true`` or ``false``."""
+        value = self.raw(key, default)
+        if value is None:
+            return None
+        if not isinstance(value, bool):
+            raise self.error(key, f"expected true or false, got {_show(value)}")
+        return value
+
     def string(self, key: str, default: Any = None, choices: tuple[str, ...] | None = None) -> str | None:
         """A string (optionally one of ``choices``)."""
         value = self.raw(key, default)

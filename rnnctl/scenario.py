@@ -29,6 +29,7 @@ from rnnctl.obstacles.point_set import PointSet
 from rnnctl.obstacles.sphere import Sphere
 from rnnctl.qp.class_k import KINDS as CLASS_K_KINDS
 from rnnctl.qp.class_k import ClassK
+from rnnctl.qp.bodies import SelfCollision
 from rnnctl.qp.problem import ControlParameters, ControlProblem, Posture
 from rnnctl.qp.targets import Circle, FixedPoint, Target
 from rnnctl.qp.targets import Path as PathTarget
@@ -200,6 +201,8 @@ class Scenario:
         task: ``"position"`` (the robot's task axes) or ``"pose"`` (6-D; the target has an
             orientation).
         posture: Optional posture objective (``[posture]``).
+        self_collision: The self-collision rows (``[self_collision]``: ``enabled``,
+            ``margin``).
     """
 
     name: str
@@ -217,6 +220,7 @@ class Scenario:
     rnn_overrides: dict = field(default_factory=dict)
     task: str = "position"
     posture: Posture | None = None
+    self_collision: SelfCollision = field(default_factory=SelfCollision)
 
     def __post_init__(self) -> None:
         """Refuse a run shorter than one control period (it would be a single tick)."""
@@ -244,9 +248,14 @@ class Scenario:
         return SolverSpec(solver or default, settings, dict(self.rnn_overrides))
 
     def with_overrides(
-        self, duration: float | None = None, avoidance: bool | None = None, control_dt: float | None = None
+        self,
+        duration: float | None = None,
+        avoidance: bool | None = None,
+        control_dt: float | None = None,
+        self_collision: bool | None = None,
     ) -> Scenario:
-        """A copy with a different duration, control period, and/or no obstacle rows."""
+        """A copy with a different duration, control period, and/or no obstacle rows or no
+        self-collision rows."""
         s = self
         if duration is not None:
             if not (is_finite(duration) and duration > 0):
@@ -266,6 +275,8 @@ class Scenario:
             )
         if avoidance is not None:
             s = replace(s, parameters=replace(s.parameters, avoidance=avoidance))
+        if self_collision is not None:
+            s = replace(s, self_collision=replace(s.self_collision, enabled=bool(self_collision)))
         return s
 
     def load_robot(self) -> Robot:
@@ -340,7 +351,13 @@ class Scenario:
             self._check_fits(robot)
         try:
             problem = ControlProblem(
-                robot, self.obstacles, self.target, self.parameters, task=self.task, posture=self.posture
+                robot,
+                self.obstacles,
+                self.target,
+                self.parameters,
+                task=self.task,
+                posture=self.posture,
+                self_collision=self.self_collision,
             )
         except RnnctlError as exc:
             raise ScenarioError(self.source, str(exc)) from exc
@@ -512,6 +529,8 @@ def parse_scenario(data: Mapping[str, Any], source: str) -> Scenario:
         joint_limit_gain=c.number("joint_limit_gain", 8.0, positive=True),
         safety_distance=c.number("safety_distance", 0.1, nonnegative=True),
         class_k=class_k,
+        activation_distance=c.number("activation_distance", ControlParameters.activation_distance, positive=True),
+        row_budget=c.integer("row_budget", ControlParameters.row_budget, maximum=100_000),
     )
     variant = c.string("variant", "newton", VARIANTS)
     overrides = {
@@ -536,6 +555,7 @@ def parse_scenario(data: Mapping[str, Any], source: str) -> Scenario:
     task = _task(r.sub("task"))
     target = _target(r.sub("target"), task)
     posture = _posture(r.sub("posture"))
+    self_collision = _self_collision(r.sub("self_collision"))
 
     obstacles: list[Obstacle] = []
     for i, o in enumerate(r.tables("obstacles")):
@@ -564,7 +584,19 @@ def parse_scenario(data: Mapping[str, Any], source: str) -> Scenario:
         overrides,
         task,
         posture,
+        self_collision,
     )
+
+
+def _self_collision(r: TableReader) -> SelfCollision:
+    """The ``[self_collision]`` table: ``enabled`` (default on where the robot has collision
+    geometry), ``margin`` [m] (default :data:`~rnnctl.qp.bodies.SELF_MARGIN`)."""
+    enabled = r.boolean("enabled", SelfCollision.enabled)
+    margin = r.number("margin", SelfCollision.margin, nonnegative=True)
+    if margin >= 1.0:
+        raise r.error("margin", f"expected a margin below 1 m, got {margin!r}")
+    r.finish()
+    return SelfCollision(enabled, margin)
 
 
 def scenarios_dir() -> Path:

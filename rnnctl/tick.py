@@ -28,6 +28,7 @@ from rnnctl.qp.buffers import (
     P_RATIO,
     P_REG,
     P_RESIDUAL,
+    P_ROWRES,
     P_STEPS,
     P_SWITCH,
     P_TOL,
@@ -53,10 +54,21 @@ def rnn_step_views(ib, views, lam, out):
     ``out`` (θ̇; the paper's variant keeps it as state) are updated in place. Steps, the
     KKT residual, the phase (:data:`~rnnctl.solvers.rnn_kernels.EXACT` or ``LEAKY``; −1 for
     the paper's variant), |Aθ̇ − b|∞ and the largest change a clip into the box (11c) would
-    make (−1 if θ̇ is not finite) are written to the ``params`` segment.
+    make (−1 if θ̇ is not finite) are written to the ``params`` segment, and the largest
+    violation of a row (11d), max(Gθ̇ − h, 0).
+
+    A pair-row slot given to a new pair this tick (``fresh``) starts its multiplier at 0.
     """
-    (params, _, _, _, cost, _, _, _, A, b, G, h, box, qlin, _, _, C, dmu, fw, _, iw, _, _) = views
+    v = views
+    params, cost, A, b, G, h, box, qlin, C, dmu, fw, iw = (
+        v.params, v.cost, v.A, v.b, v.G, v.h, v.box, v.qlin, v.C, v.dmu, v.fw, v.iw,
+    )  # fmt: skip
     mt, r, n = A.shape[0], G.shape[0], A.shape[1]
+    fresh = v.fresh
+    for i in range(r):
+        if fresh[i]:
+            lam[mt + i] = 0.0
+            fresh[i] = 0
     if ib[H_VARIANT] == V_PAPER:
         kernels.euler_steps(
             A, b, G, h, cost[0], qlin, box[0], box[1], out, lam[:mt], lam[mt:], ib[H_STEPS], params[P_RATIO]
@@ -87,6 +99,14 @@ def rnn_step_views(ib, views, lam, out):
         if not abs(s) <= worst:  # NaN propagates
             worst = abs(s)
     params[P_EQRES] = worst
+    worst = 0.0
+    for i in range(r):
+        s = -h[i]
+        for j in range(n):
+            s += G[i, j] * out[j]
+        if not s <= worst:
+            worst = s
+    params[P_ROWRES] = worst
     clip = 0.0
     for j in range(n):
         x = out[j]
@@ -98,21 +118,21 @@ def rnn_step_views(ib, views, lam, out):
 
 
 @njit(cache=True)
-def rnn_tick(q, t, J, oMi, ib, fb, target, prims, lam, out):
+def rnn_tick(q, t, J, oMi, ib, fb, target, prims, ext, lam, out):
     """:func:`assemble`, then :func:`rnn_step` if the QP is finite; returns the assembly's status."""
     views = unpack(ib, fb)
-    status = assemble_views(q, t, J, oMi, ib, target, prims, views)
+    status = assemble_views(q, t, J, oMi, ib, target, prims, ext, views)
     if status == OK:
         rnn_step_views(ib, views, lam, out)
     return status
 
 
 @njit(cache=True, parallel=True)
-def rnn_tick_batch(q, t, J, oMi, ib, fb, target, prims, lam, out, status):
+def rnn_tick_batch(q, t, J, oMi, ib, fb, target, prims, ext, lam, out, status):
     """:func:`rnn_tick` for N independent arms (leading axis N on every array but the problem's
-    ``target`` and ``prims``), spread over the cores (``prange``)."""
+    ``target``, ``prims`` and ``ext``), spread over the cores (``prange``)."""
     for p in prange(q.shape[0]):
-        status[p] = rnn_tick(q[p], t, J[p], oMi[p], ib[p], fb[p], target, prims, lam[p], out[p])
+        status[p] = rnn_tick(q[p], t, J[p], oMi[p], ib[p], fb[p], target, prims, ext, lam[p], out[p])
 
 
 def configure(asm, solver) -> None:
@@ -159,7 +179,7 @@ class RNNTick:
         if p.needs_prepare:
             p.prepare(t)
         V = a.views
-        return rnn_tick(q, t, V.J, V.oMi, a.ib, a.fb, p.target_packed, p.prims, self.lam, self.out)
+        return rnn_tick(q, t, V.J, V.oMi, a.ib, a.fb, p.target_packed, p.prims, a.ext, self.lam, self.out)
 
     def load(self, A, b, G, h, box) -> None:
         """Copy a QP (11) given as arrays into the assembly's buffers (shapes as the assembly's:

@@ -105,6 +105,86 @@ def nearest(ob, p, t, r=0.0, stamp=0.0):
     raise TypeError(type(ob))
 
 
+def pair_rows(problem, q, t, control_dt=0.0):
+    """Every pair row (8)–(9) of ``problem`` at (q, t), keyed as the assembly keys its pairs.
+
+    Obstacle pairs (critical point i, primitive j) get key i·B + j, self pairs the key
+    a·B + p (p: the pair's index in ``problem.bodies.self_pairs``, the problem's own pair
+    list — which links are checked is the robot's setting, not the row).
+
+    Returns:
+        {key: (G row (n,), h, D)} with J_o = −nᵀ(J_A − J_B), B = sgn(D) g_Δt(|D|) − nᵀ Ȯ.
+    """
+    robot, par = problem.robot, problem.parameters
+    axes = list(robot.task_axes) if problem.space_dim != 3 else [0, 1, 2]
+    pos, jac, _ = frames(robot, q)
+    a, B = robot.a, problem.obstacle_count
+
+    def rate(D, g):
+        if control_dt > 0:
+            g = min(g, abs(D) / control_dt)
+        return np.sign(D) * g
+
+    def g_of(D):
+        return par.class_k(np.array([abs(D)]))[0]
+
+    out = {}
+    for i in range(robot.a):
+        p = pos[1 + i, axes]
+        j = 0
+        for o, ob in enumerate(problem.obstacles):
+            stamp = problem.prims[sum(problem._counts[:o]), 7]
+            for dist, n, v in nearest(ob, p, t, robot.radii[i], stamp):
+                if np.isfinite(dist):
+                    D = dist - robot.radii[i] - par.safety_distance - ob.margin
+                    out[i * B + j] = (-n @ jac[1 + i, :3][axes], rate(D, g_of(D)) - n @ v, D)
+                j += 1
+    margin = problem.self_collision.margin
+    for p, (i, k) in enumerate(problem.bodies.self_pairs):
+        delta = pos[1 + i] - pos[1 + k]
+        dist = np.linalg.norm(delta)
+        n = delta / dist
+        D = dist - robot.radii[i] - robot.radii[k] - margin
+        out[a * B + p] = (-n @ (jac[1 + i, :3] - jac[1 + k, :3]), rate(D, g_of(D)), D)
+    return out
+
+
+def relaxed(G_row, h, lb, ub):
+    """h of a row made meetable: the fastest separation the box allows, if h asks more."""
+    lo = np.sum(np.minimum(G_row * lb, G_row * ub))
+    if lo > h + 1e-9:
+        return lo
+    return h
+
+
+def assert_rows_match(problem, tick, q, t, control_dt=0.0, atol=1e-12):
+    """The assembled rows (11d) of ``tick`` (a TickQP) are the reference's rows of the pairs
+    within the activation distance (the nearest ``row_budget``), unavoidable ones relaxed;
+    every other slot is inactive."""
+    ref = pair_rows(problem, q, t, control_dt)
+    par = problem.parameters
+    a, B = problem.robot.a, problem.obstacle_count
+    kinds = {0: problem.obstacle_rows, 1: problem.self_rows}
+    candidates = {k: r for k, r in ref.items() if r[2] < par.activation_distance and kinds[int(k >= a * B)]}
+    keep = sorted(candidates, key=lambda k: candidates[k][2])[: par.row_budget]
+    got = tick.problem
+    lb, ub = got.lb, got.ub
+    index = {tuple(pair): p for p, pair in enumerate(problem.bodies.self_pairs.tolist())}
+    seen = set()
+    for slot, (kind, i, j) in enumerate(tick.pairs):
+        if kind < 0:
+            assert np.all(got.G[slot] == 0) and got.h[slot] == INACTIVE
+            continue
+        key = i * B + j if kind == 0 else a * B + index[(i, j)]
+        assert key in keep, f"slot {slot}: pair {(kind, i, j)} (D = {ref[key][2]:.4f}) should have no row"
+        G_row, h, _ = ref[key]
+        scale = max(1.0, np.abs(G_row).max(), abs(h))
+        np.testing.assert_allclose(got.G[slot], G_row, rtol=0, atol=atol * scale, err_msg=f"G of {key}")
+        np.testing.assert_allclose(got.h[slot], relaxed(G_row, h, lb, ub), rtol=0, atol=atol * scale)
+        seen.add(key)
+    assert seen == set(keep), f"pairs without a row: {sorted(set(keep) - seen)}"
+
+
 def qp11(problem, q, t):
     """QP (11) of ``problem`` at (q, t) (position task, no discrete-time cap) as a Problem."""
     robot, par = problem.robot, problem.parameters

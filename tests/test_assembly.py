@@ -12,7 +12,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import qpsolvers
-from reference import frames, qp11
+from reference import assert_rows_match, frames, qp11
 
 from rnnctl.batched import BatchedController
 from rnnctl.controller import Controller
@@ -36,10 +36,16 @@ def test_compiled_assembly_equals_reference(name):
     problem = sc.control_problem(robot)
     for theta, t in [(sc.q0, 0.0), *_states(sc, robot, 25, 1)]:
         q = robot.configuration(theta)  # joint angles -> q (nq != nv for continuous joints: kinova)
-        got, ref = problem.build(q, t).problem, qp11(problem, q, t)
-        for key in ("P", "q", "A", "b", "G", "h", "lb", "ub"):
+        tick = problem.build(q, t)
+        got, ref = tick.problem, qp11(problem, q, t)
+        for key in ("P", "q", "A", "b", "lb", "ub"):
             a, b = getattr(got, key), getattr(ref, key)
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, np.abs(b).max()), err_msg=key)
+        assert_rows_match(problem, tick, q, t)
+    # the discrete-time cap min(g, |D|/Δt), on in every real run, against the reference too
+    for theta, t in _states(sc, robot, 8, 5):
+        q = robot.configuration(theta)
+        assert_rows_match(problem, problem.build(q, t, control_dt=0.01), q, t, control_dt=0.01)
 
 
 @pytest.mark.parametrize("name", ["single-obstacle", "iiwa-cylinder", "panda-sphere"])

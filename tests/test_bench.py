@@ -25,6 +25,8 @@ from rnnctl.bench.sequences import sequence_row
 from rnnctl.bench.stats import percentile, shifted_geometric_mean, worst
 from rnnctl.bench.testset import record
 from rnnctl.scenario import load_scenario
+from rnnctl.solvers.base import live_rows
+from rnnctl.solvers.softening import softened_problem
 
 SCENARIO = "single-obstacle"
 
@@ -82,7 +84,8 @@ def test_reference_agrees_with_another_exact_solver(recording):
     for seq in recording.sequences:
         errors = []
         for tick in seq.counted:
-            p = tick.problem if tick.reference.feasible else tick.soft
+            live, _ = live_rows(tick.problem)  # an interior-point method wants no unused row slot
+            p = live if tick.reference.feasible else softened_problem(live)
             sol = qpsolvers.solve_problem(p, "clarabel", tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12)
             errors.append(np.max(np.abs(sol.x[: tick.problem.P.shape[0]] - tick.reference.x_star)))
         assert percentile(errors, 95) <= 1e-8 and max(errors) <= 1e-6, (seq.name, max(errors))

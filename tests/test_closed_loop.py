@@ -38,7 +38,7 @@ def test_full_run(name, solver):
     d = m["safety_distance_m"]
     assert m["ticks"] == 20001 and tr.t.shape == (20001,)
     assert np.all(np.isfinite(tr.q)) and np.all(np.isfinite(tr.qdot))
-    per_tick = tr.clearance.min(axis=1)
+    per_tick = tr.clearance
     np.testing.assert_allclose(per_tick.min(), m["min_clearance_m"])
     if name == "multi-obstacle":
         # The initial state is inside d (|A3 O1| = 0.0929 m): safe from 0.5 s on.
@@ -118,19 +118,21 @@ def test_start_inside_safety_distance_moves_out(solver):
     assert np.all(np.diff(clear[: k + 1]) > 0), "clearance must increase at every tick while inside d"
 
 
-def test_proxqp_out_of_budget_inside_safety_distance_stops_and_counts():
-    """ProxQP cannot solve the softened QP from 0.05 m inside d within a tick's budget (it
-    needed ~10,000 iterations, ~0.1 s a tick, when it had no budget): every such tick must
-    fall back to the safe stop, be counted, and never bring the arm closer."""
+def test_inside_safety_distance_rows_are_flagged_unavoidable_and_every_solver_agrees():
+    """From 0.05 m inside d no θ̇ in the box meets the row (it asks 10 m/s of separation): the
+    assembly flags it on the same ticks for every solver, relaxed to the fastest separation
+    the box allows, and ProxQP — which could not solve the softened QP from
+    inside d before — moves the arm out like the others, without a stopped tick."""
     data = scenario_dict("single-obstacle")
     data["obstacles"] = [{"points": [[-0.05, 0.15]]}]
-    sc = scenario_from_dict(data).with_overrides(duration=0.1)
-    res = simulate(sc, "proxqp")
-    tr, m = res.trajectory, res.metrics
-    assert m.stopped_ticks == int(tr.stopped.sum()) > 0
-    assert np.all(tr.qdot[tr.stopped] == np.clip(0.0, *_box(res, tr.q[tr.stopped])))
-    per_tick = tr.clearance.min(axis=1)
-    assert np.all(np.diff(per_tick) >= -1e-12), "a stopped or moving arm must not get closer"
+    sc = scenario_from_dict(data).with_overrides(duration=0.5)
+    runs = {s: simulate(sc, s) for s in ("rnn", "daqp", "proxqp")}
+    flags = {s: r.trajectory.unavoidable > 0 for s, r in runs.items()}
+    assert flags["daqp"][0] and flags["daqp"].sum() > 10
+    for s, r in runs.items():
+        np.testing.assert_array_equal(flags[s], flags["daqp"], err_msg=s)
+        assert r.metrics.stopped_ticks == 0 and r.metrics.unavoidable_ticks == int(flags[s].sum())
+        assert r.trajectory.clearance[-1] >= sc.parameters.safety_distance - SAFETY_TOL, s
 
 
 def _box(res, qs):
@@ -176,7 +178,7 @@ def test_clearance_holds_at_any_control_period(solver, dt, duration, names):
         res = simulate(sc, solver)
         m, tr = res.metrics, res.trajectory
         d = m["safety_distance_m"]
-        per_tick = tr.clearance.min(axis=1)
+        per_tick = tr.clearance
         after = tr.t >= (0.5 if name == "multi-obstacle" else 0.0)  # multi starts inside d
         assert per_tick[after].min() >= d - SAFETY_TOL, (name, per_tick[after].min())
         assert np.all(np.abs(tr.qdot) <= res.robot.v_max + 1e-9), name

@@ -37,7 +37,7 @@ def problems(closed_loop):
     robot = closed_loop.robot
     builder = scenario.control_problem(robot)
     traj = closed_loop.trajectory
-    boundary = np.flatnonzero(traj.clearance.min(axis=1) < scenario.parameters.safety_distance + 1e-3)
+    boundary = np.flatnonzero(traj.clearance < scenario.parameters.safety_distance + 1e-3)
     rng = np.random.default_rng(2019)
     out, tried = [], 0
     while len(out) < N_PROBLEMS and tried < 2000:

@@ -17,7 +17,7 @@ from rnnctl.methods import (
     ZhangWang,
     make_controller,
 )
-from rnnctl.qp.obstacle_rows import INACTIVE, MARGIN, NORMAL, VELOCITY
+from rnnctl.qp.obstacle_rows import INACTIVE, KIND, MARGIN, NORMAL, UNAVOIDABLE, VELOCITY
 
 DT = 0.002
 
@@ -59,10 +59,13 @@ def test_zhang_wang_rows_drop_only_the_obstacle_velocity():
         asm = _assembled(name)
         h = asm.h.copy()
         ZhangWang().obstacle_bounds(asm)
-        rows = asm.rows
+        live = asm.rows[:, KIND] >= 0
+        assert live.any() and np.all(asm.h[~live] == INACTIVE)
+        live &= asm.rows[:, UNAVOIDABLE] == 0  # (8) as assembled, not relaxed
+        rows, h = asm.rows[live], h[live]
         nv = np.einsum("ij,ij->i", rows[:, NORMAL : NORMAL + 3], rows[:, VELOCITY : VELOCITY + 3])
-        np.testing.assert_allclose(asm.h, 200.0 * rows[:, MARGIN], rtol=1e-12)
-        np.testing.assert_allclose(asm.h, h + nv, atol=1e-12)  # (8) with g = 200|D|, minus −nᵀȮ
+        np.testing.assert_allclose(asm.h[live], 200.0 * rows[:, MARGIN], rtol=1e-12)
+        np.testing.assert_allclose(asm.h[live], h + nv, atol=1e-12)  # (8) with g = 200|D|, minus −nᵀȮ
         assert np.abs(nv).max() > 1e-3 if moving else np.abs(nv).max() == 0.0
 
 

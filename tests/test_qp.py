@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import qpsolvers
 from helpers import planar_problems, random_q
+from reference import relaxed
 
 from rnnctl.exceptions import InvalidClassK
 from rnnctl.qp import ClassK
@@ -231,30 +232,33 @@ def _distances(robot, obstacles, q, t):
 def test_obstacle_rows_match_finite_differences(problems):
     rng = np.random.default_rng(8)
     h = 1e-6
+    checked = 0
     for name, sc, robot, cp in problems:
         d = sc.parameters.safety_distance
         for _ in range(5):
             q = random_q(rng, robot, margin=0.01)
             t = float(rng.uniform(0, 20))
             qdot = rng.uniform(-1, 1, size=4)
-            P = cp.build(q, t).problem
-            dist = _distances(robot, sc.obstacles, q, t)
-            assert P.G.shape == (robot.a * cp.obstacle_count, 4)
+            tick = cp.build(q, t)
+            P = tick.problem
+            assert P.G.shape == (cp.n_rows, 4)
+            live = np.flatnonzero(tick.pairs[:, 0] == 0)  # the slots holding an obstacle pair
+            checked += live.size
+            keys = tick.pairs[live, 1] * cp.obstacle_count + tick.pairs[live, 2]
+            dist = _distances(robot, sc.obstacles, q, t)[keys]
             # G θ̇ = −d|O A|/dt along θ̇ (obstacle frozen).
             ddist = (
-                _distances(robot, sc.obstacles, q + h * qdot, t)
-                - _distances(robot, sc.obstacles, q - h * qdot, t)
+                _distances(robot, sc.obstacles, q + h * qdot, t)[keys]
+                - _distances(robot, sc.obstacles, q - h * qdot, t)[keys]
             ) / (2 * h)
-            np.testing.assert_allclose(P.G @ qdot, -ddist, atol=1e-7, err_msg=name)
+            np.testing.assert_allclose(P.G[live] @ qdot, -ddist, atol=1e-7, err_msg=name)
             # h = sgn(D) g(|D|) + ∂|O A|/∂t (the obstacle's own motion, q frozen).
             dtime = (
-                _distances(robot, sc.obstacles, q, t + h) - _distances(robot, sc.obstacles, q, t - h)
+                _distances(robot, sc.obstacles, q, t + h)[keys] - _distances(robot, sc.obstacles, q, t - h)[keys]
             ) / (2 * h)
-            np.testing.assert_allclose(
-                P.h,
-                np.sign(dist - d) * sc.parameters.class_k(np.abs(dist - d)) + dtime,
-                atol=1e-7,
-                rtol=1e-9,
-                err_msg=name,
-            )
-            np.testing.assert_allclose(cp.build(q, t).clearance, dist, atol=1e-12)
+            # (unavoidable rows are relaxed to half the fastest separation the box allows)
+            want = np.sign(dist - d) * sc.parameters.class_k(np.abs(dist - d)) + dtime
+            want = np.array([relaxed(P.G[s], w, P.lb, P.ub) for s, w in zip(live, want, strict=True)])
+            np.testing.assert_allclose(P.h[live], want, atol=1e-7, rtol=1e-9, err_msg=name)
+            np.testing.assert_allclose(tick.clearance[live], dist, atol=1e-12)
+    assert checked > 20  # rows exist only for pairs within the activation distance: some did

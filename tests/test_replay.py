@@ -15,6 +15,8 @@ import pinocchio as pin
 import pytest
 import umsgpack
 
+import reference
+
 import rnnctl.viz
 from rnnctl.cli import main
 from rnnctl.exceptions import InvalidInput, RunFolderError, ToolNotFound
@@ -101,13 +103,21 @@ def test_nearest_pair_highlighted(iiwa_page):
     shown = np.array(
         [clips[f"/meshcat/critical/{cp.name}/nearest"][".visible"]["values"] for cp in robot.critical_points]
     )
-    b = traj.obstacle_points.shape[1]
-    np.testing.assert_array_equal(shown.argmax(axis=0), np.argmin(traj.clearance[keys], axis=1) // b)
+    # the nearest pair of each key frame, from the tests' own distance formulas
+    want_point, want_witness = [], []
+    for k in keys:
+        best = None
+        for i, p in enumerate(traj.critical_points[k]):
+            for ob in result.scenario.obstacles:
+                for dist, n, _ in reference.nearest(ob, p, traj.t[k]):
+                    if best is None or dist - robot.radii[i] < best[0]:
+                        best = (dist - robot.radii[i], i, p - dist * n)
+        want_point.append(best[1])
+        want_witness.append(best[2])
+    np.testing.assert_array_equal(shown.argmax(axis=0), want_point)
     assert (shown.sum(axis=0) == 1).all()
     witness = values(clips["/meshcat/nearest/witness"][".position"], 3)
-    np.testing.assert_allclose(
-        witness, traj.witness_points[keys, np.argmin(traj.clearance[keys], axis=1)], atol=1e-6
-    )
+    np.testing.assert_allclose(witness, np.array(want_witness), atol=1e-6)
 
 
 def test_cylinder_and_keep_out_at_true_size(iiwa_page):

@@ -15,7 +15,7 @@ import sys
 import coal
 import numpy as np
 import pytest
-from reference import qp11
+from reference import assert_rows_match, qp11
 
 from rnnctl import Circle, Controller, ControlParameters, ControlProblem, load_robot
 from rnnctl.exceptions import EmptyPointCloud, InvalidInput, InvalidObstacle, ObstacleFileError, ScenarioError
@@ -26,7 +26,7 @@ from rnnctl.scenario import load_scenario, parse_scenario
 
 Q0 = np.array([-0.6835, 1.3373, -0.7859, 1.4979, -0.0496, 0.2935, 0.0])  # iiwa-cylinder's start
 TARGET = Circle([0.0, -0.6, 0.1], 0.15, 0.5)
-KEYS = ("P", "q", "A", "b", "G", "h", "lb", "ub")
+KEYS = ("P", "q", "A", "b", "lb", "ub")
 
 
 @functools.cache
@@ -41,10 +41,17 @@ def _states(count, seed):
 
 def _assert_equals_reference(problem, states):
     for q, t in states:
-        got, ref = problem.build(q, t).problem, qp11(problem, q, t)
+        tick = problem.build(q, t)
+        got, ref = tick.problem, qp11(problem, q, t)
         for key in KEYS:
             a, b = getattr(got, key), getattr(ref, key)
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-9 * max(1.0, np.abs(b).max()), err_msg=key)
+        assert_rows_match(problem, tick, q, t, atol=1e-9)
+
+
+def _obstacle_slots(tick):
+    """The slots of ``tick`` that hold an (obstacle primitive, critical point) pair."""
+    return np.flatnonzero(tick.pairs[:, 0] == 0)
 
 
 def _box_vertices(half):
@@ -159,7 +166,8 @@ def test_mesh_and_cloud_files_relative_to_the_scenario(tmp_path):
     np.testing.assert_allclose(pc.points, cloud)
     assert (pc.neighbours, pc.influence) == (4, 0.2)
     problem = sc.control_problem()
-    assert problem.build(Q0, 0.0).problem.G.shape == (problem.robot.a * (1 + 4), 7)
+    assert problem.build(Q0, 0.0).problem.G.shape == (problem.n_rows, 7)
+    assert problem.n_rows == min(problem.parameters.row_budget, problem.robot.a * 5 + problem.bodies.self_pairs.shape[0])
     _assert_equals_reference(problem, _states(5, 4))
 
 
@@ -170,10 +178,10 @@ def test_cloud_rows_are_the_k_nearest_within_influence():
     cloud = PointCloud(rng.uniform(-0.4, 0.4, (60, 3)) + [0.25, -0.3, 0.35], neighbours=6, influence=0.08)
     problem = ControlProblem(robot, [cloud, Sphere([0.4, -0.5, 0.5], 0.05)], TARGET)
     tick = problem.build(Q0, 0.0)
-    assert tick.problem.G.shape == (robot.a * 7, 7)  # a·K + a·1, whatever the cloud's size
-    h = tick.problem.h.reshape(robot.a, 7)
-    active = h[:, :6] < INACTIVE
-    assert 0 < active.sum() < active.size  # some slots empty (beyond influence), some not
+    assert problem.obstacle_count == 7  # K slots of the cloud + the sphere, whatever the cloud's size
+    slots = _obstacle_slots(tick)
+    cloud_rows = np.count_nonzero(tick.pairs[slots, 2] < 6)
+    assert 0 < cloud_rows < robot.a * 6  # some slots empty (beyond influence), some not
     _assert_equals_reference(problem, [(Q0, 0.0), *_states(10, 6)])
 
 
@@ -182,16 +190,16 @@ def test_cloud_updates_reach_the_next_tick():
     robot = _iiwa()
     cloud = PointCloud(rng.uniform(-1, 1, (100, 3)) + [3.0, 0, 0])  # far: every row inactive
     problem = ControlProblem(robot, [cloud], TARGET)
-    assert np.all(problem.build(Q0, 0.0).problem.h == INACTIVE)
+    assert _obstacle_slots(problem.build(Q0, 0.0)).size == 0
     near = rng.uniform(-0.3, 0.3, (10_000, 3)) + [0.25, -0.3, 0.35]
     problem.update_obstacles(near, velocities=[0.0, 0.1, 0.0], t=0.5)
     tick = problem.build(Q0, 0.6)
-    assert np.all(tick.problem.h < INACTIVE)
-    assert tick.problem.G.shape == (robot.a * 8, 7)
+    slots = _obstacle_slots(tick)
+    assert slots.size == problem.n_rows  # the cloud surrounds the arm: every row is a cloud pair
     # the points moved by v (t − stamp) = 0.01 m: the witnesses are the moved points
-    w = tick.witness.reshape(robot.a, 8, 3)
+    w = tick.witness[slots]
     moved = near + [0.0, 0.01, 0.0]
-    gap = np.min(np.linalg.norm(moved[None, :, :] - w.reshape(-1, 3)[:, None, :], axis=2), axis=1)
+    gap = np.min(np.linalg.norm(moved[None, :, :] - w[:, None, :], axis=2), axis=1)
     assert gap.max() < 1e-12
     _assert_equals_reference(problem, [(Q0, 0.6), (Q0 + 0.1, 0.7)])
 
@@ -238,7 +246,9 @@ def test_mesh_of_a_box_gives_the_compiled_box_rows():
     inside = 0
     for q, t in [(Q0, 0.0), *_states(40, 9)]:
         tm, tb = pm.build(q, t), pb.build(q, t)
-        inside += int(np.sum(tb.clearance + robot.radii < 0))
+        np.testing.assert_array_equal(tm.pairs, tb.pairs)
+        slots = _obstacle_slots(tb)
+        inside += int(np.sum(tb.clearance[slots] + robot.radii[tb.pairs[slots, 1]] < 0))
         np.testing.assert_allclose(tm.clearance, tb.clearance, atol=1e-9)
         np.testing.assert_allclose(tm.witness, tb.witness, atol=1e-9)
         for key in ("G", "h"):
@@ -247,7 +257,7 @@ def test_mesh_of_a_box_gives_the_compiled_box_rows():
             )
     assert inside > 0, "no critical point inside the box: the sign of coal's normal inside is untested"
     asm = pm.__dict__["_assemblies"][0.0]
-    n = asm.rows[:, NORMAL : NORMAL + 3]
+    n = asm.rows[asm.rows[:, 12] >= 0, NORMAL : NORMAL + 3]
     np.testing.assert_allclose(np.linalg.norm(n, axis=1), 1.0, atol=1e-9)
 
 
@@ -260,14 +270,16 @@ def test_mesh_rows_equal_the_polytope_reference_and_coal():
     # The witness is on the hull (coal distance 0) and A = witness + distance · normal.
     tick = problem.build(Q0, 0.0)
     asm = problem.__dict__["_assemblies"][0.0]
-    points = tick.kinematics.points
-    dist = asm.rows[:, 0]
+    slots = _obstacle_slots(tick)
+    assert slots.size
+    points = tick.kinematics.points[tick.pairs[slots, 1]]
+    dist = asm.rows[slots, 0]
     np.testing.assert_allclose(
-        tick.witness + dist[:, None] * asm.rows[:, NORMAL : NORMAL + 3], points, atol=1e-9
+        tick.witness[slots] + dist[:, None] * asm.rows[slots, NORMAL : NORMAL + 3], points, atol=1e-9
     )
     req, res = coal.DistanceRequest(), coal.DistanceResult()
     pose = coal.Transform3s(mesh.rotation, mesh.center)
-    for w in tick.witness:
+    for w in tick.witness[slots]:
         res.clear()
         d = coal.distance(mesh.hull, pose, coal.Sphere(0.0), coal.Transform3s(np.eye(3), w), req, res)
         assert abs(d) < 1e-9

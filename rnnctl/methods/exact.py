@@ -44,5 +44,7 @@ class ExactQP(DAQPSolver):
         """Overwrite ``assembly.h`` (B of (11d)) in place; (11) as assembled keeps it."""
 
     def solve_assembly(self, assembly):
-        self.obstacle_bounds(assembly)
+        if type(self).obstacle_bounds is not ExactQP.obstacle_bounds:  # B rewritten: flag it again
+            self.obstacle_bounds(assembly)
+            assembly.relax_unavoidable()
         return super().solve_assembly(assembly)

@@ -1,5 +1,6 @@
-"""QP (11): class-K functions (5), targets, tasks, bounds (11c), obstacle rows (8)–(9)."""
+"""QP (11): class-K functions (5), targets, tasks, bounds (11c), pair rows (8)–(9)."""
 
+from rnnctl.qp.bodies import SelfCollision
 from rnnctl.qp.class_k import ClassK
 from rnnctl.qp.problem import ControlParameters, ControlProblem, Posture, TickQP
 from rnnctl.qp.targets import CallableTarget, Circle, FixedPoint, Path, Target
@@ -16,6 +17,7 @@ __all__ = [
     "PoseTask",
     "PositionTask",
     "Posture",
+    "SelfCollision",
     "TickQP",
     "Target",
 ]

@@ -18,9 +18,8 @@ The QP itself is assembled by :mod:`rnnctl.qp.assembly` (compiled, one implement
 
 from __future__ import annotations
 
-import weakref
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -28,8 +27,8 @@ from rnnctl.exceptions import InvalidInput, InvalidObstacle
 from rnnctl.obstacles.obstacle import Obstacle
 from rnnctl.obstacles.proximity import WIDTH
 from rnnctl.qp.assembly import Assembly, TickQP
+from rnnctl.qp.bodies import SelfCollision, body_tables
 from rnnctl.qp.class_k import ClassK
-from rnnctl.qp.obstacle_rows import load_external
 from rnnctl.qp.targets import CALLABLE, Target
 from rnnctl.qp.tasks import POSE, PoseTask, PositionTask, make_task
 from rnnctl.robot.robot import Robot
@@ -50,9 +49,15 @@ class ControlParameters:
         joint_limit_gain: α of (11c) in [1/s].
         safety_distance: d of (4) in [m].
         class_k: g of (5).
-        avoidance: Whether the obstacle rows (11d) are part of the QP.
+        avoidance: Whether the obstacle rows (11d) are part of the QP (the self-collision
+            rows are set apart, by :class:`~rnnctl.qp.bodies.SelfCollision`).
         discrete_time: Cap g at |D|/Δt of the controller's period (see
             :mod:`rnnctl.qp.class_k`); False gives the continuous-time rows as written.
+        activation_distance: A pair gets a row (11d) only while its margin D is below this
+            [m] (broadphase, :mod:`rnnctl.qp.obstacle_rows`); > 0. Choose it so that g of it
+            exceeds the fastest approach (200 × 0.1 = 20 m/s for the paper's g).
+        row_budget: At most this many rows (11d) (the nearest pairs), ≥ 1; the QP has
+            min(row_budget, pairs) rows.
     """
 
     gain: float = 8.0
@@ -61,6 +66,8 @@ class ControlParameters:
     class_k: ClassK = field(default_factory=lambda: ClassK.of_kind("linear", 200.0))
     avoidance: bool = True
     discrete_time: bool = True
+    activation_distance: float = 0.1
+    row_budget: int = 48
 
     def __post_init__(self) -> None:
         for name in ("gain", "joint_limit_gain"):
@@ -72,6 +79,13 @@ class ControlParameters:
             raise InvalidInput(f"safety_distance must be a number in [0, 1000) [m], got {d!r}")
         if not isinstance(self.class_k, ClassK):
             raise InvalidInput(f"class_k must be a ClassK, got {self.class_k!r}")
+        act = self.activation_distance
+        if not (_number(act) and np.isfinite(act) and 0 < act <= 100):
+            raise InvalidInput(f"activation_distance must be a number in (0, 100] [m], got {act!r}")
+        budget = self.row_budget
+        ok = isinstance(budget, (int, np.integer)) and not isinstance(budget, (bool, np.bool_))
+        if not (ok and 1 <= budget <= 100_000):
+            raise InvalidInput(f"row_budget must be an integer in [1, 100000], got {budget!r}")
 
 
 @dataclass(frozen=True)
@@ -101,6 +115,8 @@ class ControlProblem:
         parameters: k, α, d, g.
         task: ``"position"`` (default: the robot's task axes), ``"pose"``, or a task object.
         posture: Optional posture objective (:class:`Posture`).
+        self_collision: The self-collision rows (:class:`~rnnctl.qp.bodies.SelfCollision`;
+            default: on, margin 0.01 m, where the robot has collision geometry).
         velocity_filter: Time constant τ [s] of the low-pass filter on obstacle velocities
             estimated from successive :meth:`update_obstacles` positions (0: raw
             differences).
@@ -115,6 +131,7 @@ class ControlProblem:
         task=None,
         posture: Posture | None = None,
         velocity_filter: float = 0.05,
+        self_collision: SelfCollision | None = None,
     ):
         if not isinstance(robot, Robot):
             raise InvalidInput(f"robot must be an rnnctl Robot (see load_robot), got {type(robot).__name__}")
@@ -147,12 +164,23 @@ class ControlProblem:
         if external and self.space_dim != 3:
             raise InvalidInput("meshes and point clouds need a 3-D task space")
         self._external = external
-        self._external_index = np.array(
-            [j for _, sl in external for j in range(sl.start, sl.stop)], dtype=np.int64
-        )
-        self._geometry = np.zeros((robot.a, self._external_index.shape[0], 10))
-        self._geometry[:, :, 0] = np.inf
-        self._attached: list = []  # weak references to the assemblies built on this problem
+        index = [j for _, sl in external for j in range(sl.start, sl.stop)]
+        #: Column of each primitive in :attr:`external_geometry` (−1: compiled, not EXTERNAL).
+        self.external_columns = np.full(self.obstacle_count, -1, dtype=np.int64)
+        self.external_columns[index] = np.arange(len(index))
+        #: Geometry of the EXTERNAL primitives per critical point, (a, E, 10), filled by
+        #: :meth:`prepare` each tick and read by every assembly built on this problem.
+        self.external_geometry = np.zeros((robot.a, len(index), 10))
+        self.external_geometry[:, :, 0] = np.inf
+        if self_collision is None:
+            self_collision = SelfCollision()
+        if not isinstance(self_collision, SelfCollision):
+            raise InvalidInput(f"self_collision must be a SelfCollision, got {self_collision!r}")
+        if self_collision.enabled and self_collision.pairs is None and robot.collision_pairs() is None:
+            self_collision = replace(self_collision, enabled=False)  # no geometry to take pairs from
+        self.self_collision = self_collision
+        #: Groups and self pairs of the robot's spheres (:func:`~rnnctl.qp.bodies.body_tables`).
+        self.bodies = body_tables(robot, self_collision)
         #: Rows whose velocity update_obstacles estimates (not those of point clouds).
         self._estimable = np.ones(self.obstacle_count, dtype=bool)
         for ob, sl in zip(self.obstacles, self._slices, strict=True):
@@ -177,9 +205,32 @@ class ControlProblem:
         return self.task.rows(self.robot)
 
     @property
+    def obstacle_rows(self) -> bool:
+        """Whether (critical point, obstacle) pairs get rows (11d)."""
+        return bool(self.parameters.avoidance and self.obstacle_count and self.robot.a)
+
+    @property
+    def self_rows(self) -> bool:
+        """Whether self-collision pairs get rows (11d)."""
+        return bool(self.self_collision.enabled and self.bodies.self_pairs.shape[0])
+
+    @property
+    def pair_keys(self) -> int:
+        """Number of pairs that may get a row: a·B obstacle pairs, then the self pairs."""
+        return self.robot.a * self.obstacle_count + self.bodies.self_pairs.shape[0]
+
+    @property
+    def external_count(self) -> int:
+        """Number of EXTERNAL primitives (mesh and point-cloud slots)."""
+        return self.external_geometry.shape[1]
+
+    @property
     def n_rows(self) -> int:
-        """Number of obstacle rows a·b (0 without avoidance)."""
-        return self.robot.a * self.obstacle_count if self.parameters.avoidance else 0
+        """Rows (11d) of the QP: the pair-row slots, min(row budget, pairs that may get a
+        row); 0 when no pair kind gets rows."""
+        pairs = self.robot.a * self.obstacle_count * self.obstacle_rows
+        pairs += self.bodies.self_pairs.shape[0] * self.self_rows
+        return min(self.parameters.row_budget, pairs)
 
     # -- online API ----------------------------------------------------------------------
     def set_target(self, target: Target) -> None:
@@ -324,37 +375,22 @@ class ControlProblem:
         if self._external:
             self._fill_external(t)
 
-    def attach(self, assembly) -> None:
-        """Register an :class:`~rnnctl.qp.assembly.Assembly` built on this problem (weakly):
-        :meth:`prepare` writes the EXTERNAL rows' geometry into it."""
-        self._attached.append(weakref.ref(assembly))
-        if self._external and assembly.rows.shape[0]:
-            load_external(assembly.rows, self._geometry, self._external_index)
-
     def _fill_external(self, t: float) -> None:
         """Meshes and clouds: their rows' geometry at the critical points where Pinocchio has
-        them (the compiled frame kinematics, into this problem's own buffers), copied into
-        every live assembly."""
-        from rnnctl.robot.kinematics import frame_kinematics
+        them (:attr:`external_geometry`, which every assembly of this problem reads)."""
+        from rnnctl.robot.kinematics import frame_positions
 
         robot, V = self.robot, self.robot.views
         if not hasattr(self, "_frames"):
-            f, n = robot.a + 1, robot.n
-            self._frames = (np.zeros((f, 3)), np.zeros((f, 6, n)), np.zeros((3, 3)))
-        pos, jac, rot = self._frames
-        frame_kinematics(V.J, V.oMi, robot.layout.ints, robot.layout.floats, pos, jac, rot)
+            self._frames = np.zeros((robot.a + 1, 3))
+        pos = self._frames
+        frame_positions(V.oMi, robot.layout.ints, robot.layout.floats, pos)
         points, radii = pos[1:], robot.radii
         k = 0
         for ob, sl in self._external:
             count = sl.stop - sl.start
-            ob.external_geometry(self.prims[sl], points, radii, t, self._geometry[:, k : k + count])
+            ob.external_geometry(self.prims[sl], points, radii, t, self.external_geometry[:, k : k + count])
             k += count
-        live = [a for a in (ref() for ref in self._attached) if a is not None]
-        if len(live) != len(self._attached):
-            self._attached = [weakref.ref(a) for a in live]
-        for a in live:
-            if a.rows.shape[0]:
-                load_external(a.rows, self._geometry, self._external_index)
 
     # -- cost ----------------------------------------------------------------------------
     def _cost(self, posture: Posture | None) -> np.ndarray:

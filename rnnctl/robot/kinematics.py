@@ -103,7 +103,9 @@ def support_mask(model: pin.Model, joint: int) -> np.ndarray:
 class FrameLayout:
     """Where each tracked point sits: its parent joint and its placement in that joint.
 
-    Row 0 is the task frame, rows 1… the critical points (as added to the model).
+    Row 0 is the task frame, rows 1… the critical points (as added to the model). A
+    critical point may sit on joint 0 (geometry fixed to the world, e.g. the base): its
+    support is empty and its Jacobian zero; the task frame may not.
 
     Attributes:
         ints: Shape (f, 1 + nv), int64: the parent joint, then the support mask (the
@@ -118,7 +120,7 @@ class FrameLayout:
         self.floats = np.zeros((f, 12))
         for k, fid in enumerate(frame_ids):
             frame = model.frames[fid]
-            if frame.parentJoint == 0:
+            if frame.parentJoint == 0 and k == 0:
                 raise RobotModelError(f"frame {frame.name!r} is fixed to the world: it cannot be controlled")
             self.ints[k, 0] = frame.parentJoint
             self.ints[k, 1:] = support_mask(model, frame.parentJoint)
@@ -127,8 +129,58 @@ class FrameLayout:
 
 
 @njit(cache=True)
+def frame_positions(oMi, frames_i, frames_f, pos):
+    """World positions of every frame of a :class:`FrameLayout` into ``pos`` (f, 3) [m]."""
+    for k in range(frames_i.shape[0]):
+        M = oMi[frames_i[k, 0]]
+        for r in range(3):
+            s = M[9 + r]
+            for c in range(3):
+                s += M[3 * c + r] * frames_f[k, 9 + c]
+            pos[k, r] = s
+
+
+@njit(cache=True)
+def point_jacobian(J, frames_i, k, pos, jac):
+    """Linear rows of frame ``k``'s LOCAL_WORLD_ALIGNED Jacobian into ``jac[k, :3]`` (pos filled).
+
+    A frame on joint 0 (fixed to the world) has a zero Jacobian (its support is empty).
+    """
+    px, py, pz = pos[k, 0], pos[k, 1], pos[k, 2]
+    for c in range(J.shape[1]):
+        if frames_i[k, 1 + c]:
+            wx, wy, wz = J[3, c], J[4, c], J[5, c]
+            jac[k, 0, c] = J[0, c] + wy * pz - wz * py
+            jac[k, 1, c] = J[1, c] + wz * px - wx * pz
+            jac[k, 2, c] = J[2, c] + wx * py - wy * px
+        else:
+            jac[k, 0, c] = jac[k, 1, c] = jac[k, 2, c] = 0.0
+
+
+@njit(cache=True)
+def task_kinematics(J, oMi, frames_i, frames_f, pos, jac, task_rot):
+    """Frame 0 (the task frame): its 6-row Jacobian (linear, then angular) and orientation;
+    ``pos[0]`` must be filled (:func:`frame_positions`)."""
+    point_jacobian(J, frames_i, 0, pos, jac)
+    for c in range(J.shape[1]):
+        on = frames_i[0, 1 + c] != 0
+        for r in range(3):
+            jac[0, 3 + r, c] = J[3 + r, c] if on else 0.0
+    M = oMi[frames_i[0, 0]]
+    for r in range(3):
+        for c in range(3):
+            s = 0.0
+            for p in range(3):
+                s += M[3 * p + r] * frames_f[0, 3 * c + p]
+            task_rot[r, c] = s
+
+
+@njit(cache=True)
 def frame_kinematics(J, oMi, frames_i, frames_f, pos, jac, task_rot):
     """Positions and LOCAL_WORLD_ALIGNED Jacobians of every frame of a :class:`FrameLayout`.
+
+    The per-tick assembly computes every position but only the Jacobians its rows use
+    (:func:`frame_positions`, :func:`point_jacobian`); this fills all of them.
 
     Args:
         J: Pinocchio's ``data.J``, shape (6, nv) (linear rows first).
@@ -139,36 +191,7 @@ def frame_kinematics(J, oMi, frames_i, frames_f, pos, jac, task_rot):
             angular rows are filled for frame 0 (the task frame) only.
         task_rot: Output, orientation of frame 0 in the world, shape (3, 3).
     """
-    f = frames_i.shape[0]
-    nv = J.shape[1]
-    for k in range(f):
-        M = oMi[frames_i[k, 0]]
-        for r in range(3):
-            s = M[9 + r]
-            for c in range(3):
-                s += M[3 * c + r] * frames_f[k, 9 + c]
-            pos[k, r] = s
-        px, py, pz = pos[k, 0], pos[k, 1], pos[k, 2]
-        for c in range(nv):
-            if frames_i[k, 1 + c]:
-                wx, wy, wz = J[3, c], J[4, c], J[5, c]
-                jac[k, 0, c] = J[0, c] + wy * pz - wz * py
-                jac[k, 1, c] = J[1, c] + wz * px - wx * pz
-                jac[k, 2, c] = J[2, c] + wx * py - wy * px
-                if k == 0:
-                    jac[0, 3, c] = wx
-                    jac[0, 4, c] = wy
-                    jac[0, 5, c] = wz
-            else:
-                for r in range(3):
-                    jac[k, r, c] = 0.0
-                if k == 0:
-                    for r in range(3, 6):
-                        jac[0, r, c] = 0.0
-    M = oMi[frames_i[0, 0]]
-    for r in range(3):
-        for c in range(3):
-            s = 0.0
-            for p in range(3):
-                s += M[3 * p + r] * frames_f[0, 3 * c + p]
-            task_rot[r, c] = s
+    frame_positions(oMi, frames_i, frames_f, pos)
+    task_kinematics(J, oMi, frames_i, frames_f, pos, jac, task_rot)
+    for k in range(1, frames_i.shape[0]):
+        point_jacobian(J, frames_i, k, pos, jac)

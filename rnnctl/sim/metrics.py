@@ -33,6 +33,14 @@ class Metrics:
         safe_from_s: First time after which clearance stays ≥ d − 1 mm (None: never).
         geometry_clearance_min_m: min distance between the robot's collision geometry and
             the obstacles (coal), every tick (None: not measured).
+        self_collision: Whether self-collision rows were in the QP.
+        self_margin_m: The distance they keep between the robot's own links.
+        min_self_clearance_m: min over ticks and self pairs of |A_i A_k| − r_i − r_k (None:
+            no self pairs).
+        min_self_clearance_pair: The two links of that pair (None: no self pairs).
+        unavoidable_ticks: Ticks with a row (11d) no θ̇ in the box met (flagged, relaxed).
+        dropped_ticks: Ticks where the row budget left a pair within the activation
+            distance without a row.
         tracking_error_final_m, tracking_error_steady_max_m: |x − x_d| at the end, and its
             max over t ≥ ``steady_after_s`` (None if the run is shorter).
         orientation_error_steady_max_rad: The same for the orientation of a pose task.
@@ -59,6 +67,12 @@ class Metrics:
     min_clearance_after_0_5s_m: float | None
     safe_from_s: float | None
     geometry_clearance_min_m: float | None
+    self_collision: bool
+    self_margin_m: float
+    min_self_clearance_m: float | None
+    min_self_clearance_pair: list[str] | None
+    unavoidable_ticks: int
+    dropped_ticks: int
     tracking_error_final_m: float
     tracking_error_steady_max_m: float | None
     orientation_error_steady_max_rad: float | None
@@ -97,6 +111,12 @@ class Metrics:
             and self.min_clearance_m < d - SAFETY_TOLERANCE
         ):
             out.append(f"clearance {self.min_clearance_m:.4f} m < d - 1 mm = {d - SAFETY_TOLERANCE:.4f} m")
+        s = self.self_margin_m
+        if self.self_collision and self.min_self_clearance_m is not None and self.min_self_clearance_m < s - SAFETY_TOLERANCE:
+            out.append(
+                f"self clearance {self.min_self_clearance_m:.4f} m ({' / '.join(self.min_self_clearance_pair or [])})"
+                f" < margin - 1 mm = {s - SAFETY_TOLERANCE:.4f} m"
+            )
         if self.max_joint_limit_violation_rad > 1e-9:
             out.append(f"joint limit exceeded by {self.max_joint_limit_violation_rad:.2e} rad")
         if self.max_velocity_limit_violation_rad_s > 1e-9:
@@ -130,8 +150,8 @@ def compute_metrics(
     err = np.linalg.norm(log.x - log.xd, axis=1)
     steady = t >= steady_after - 1e-12
     min_clear = min_time = min_late = recovered = None
-    if log.clearance.size:
-        per_tick = np.min(log.clearance, axis=1)
+    if problem.obstacle_count and log.clearance.size:
+        per_tick = log.clearance
         k = int(np.argmin(per_tick))
         min_clear, min_time = _opt(per_tick[k]), float(t[k])
         late = t >= LATE - 1e-12
@@ -141,6 +161,13 @@ def compute_metrics(
     geo = None
     if log.geometry_clearance.size and np.isfinite(log.geometry_clearance).any():
         geo = float(np.nanmin(log.geometry_clearance))
+    self_min = self_pair = None
+    if problem.bodies.self_pairs.shape[0] and log.self_clearance.size:
+        k = int(np.argmin(log.self_clearance))
+        self_min = _opt(log.self_clearance[k])
+        i, j = (int(x) for x in log.closest_self_pair[k])
+        if self_min is not None and i >= 0 and j >= 0:
+            self_pair = [robot.point_links[i], robot.point_links[j]]
     theta = robot.joint_angles(log.q)
     joint_violation = np.maximum(np.maximum(theta - robot.q_max, robot.q_min - theta), 0.0)
     joint_violation = float(np.max(joint_violation[:, robot.bounded])) if robot.bounded.any() else 0.0
@@ -162,6 +189,12 @@ def compute_metrics(
         min_clearance_after_0_5s_m=min_late,
         safe_from_s=recovered,
         geometry_clearance_min_m=geo,
+        self_collision=bool(problem.self_rows),
+        self_margin_m=float(problem.self_collision.margin),
+        min_self_clearance_m=self_min,
+        min_self_clearance_pair=self_pair,
+        unavoidable_ticks=int(np.count_nonzero(log.unavoidable)),
+        dropped_ticks=int(np.count_nonzero(log.dropped)),
         tracking_error_final_m=float(err[-1]),
         tracking_error_steady_max_m=float(err[steady].max()) if steady.any() else None,
         orientation_error_steady_max_rad=float(rot[steady].max()) if rot.size and steady.any() else None,

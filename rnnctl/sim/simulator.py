@@ -15,7 +15,6 @@ import numpy as np
 
 from rnnctl.controller import Controller
 from rnnctl.exceptions import InvalidInput
-from rnnctl.qp.obstacle_rows import CLEAR, WITNESS
 from rnnctl.qp.tasks import POSE
 from rnnctl.robot.robot import Robot
 from rnnctl.scenario import Scenario
@@ -26,21 +25,38 @@ from rnnctl.solvers import Solver, SolverSpec
 MEMORY_BUDGET = 2 * 1024**3
 
 
+#: Fields of the log that hold flags, and those that hold indices.
+FLAGS = ("infeasible", "stopped", "clipped")
+INDICES = ("closest_pair", "closest_self_pair", "unavoidable", "dropped")
+
+
 @dataclass
 class Trajectory:
     """Everything sampled at every tick k = 0 … ticks−1 (t = k·Δt).
 
+    Its size follows the robot and the obstacles, not the number of pairs: per tick the
+    nearest pair (of each kind) and each body's nearest clearance, never one value per pair.
+
     Attributes:
         t: (T,) [s]. q: (T, nq) configuration. qdot: (T, n) command [rad/s].
         x: (T, m) task position [m]. xd: (T, m) desired position [m].
-        critical_points: (T, a, m) [m]. obstacle_points: (T, b, m) obstacles' reference
-        points [m]. clearance: (T, a·b) |O_j A_i| − r_i per pair [m]. witness_points:
-        (T, a·b, m) obstacle point of each pair [m]. lambda1: (T, mt), lambda2: (T, r)
-        multipliers (−y and z of the solution). infeasible, stopped, clipped: (T,) bool
-        flags of each tick (see :class:`~rnnctl.controller.TickInfo`). tick_time: (T,)
-        wall time of kinematics + QP + solver [s]. orientation_error: (T,) |log(R_d Rᵀ)|
-        [rad] of a pose task (empty otherwise). geometry_clearance: (T,) distance between
-        the robot's collision geometry and the obstacles [m] (empty if not measured).
+        critical_points: (T, a, m) sphere centres [m]. obstacle_points: (T, b, m) obstacles'
+        reference points [m].
+        clearance: (T,) the nearest (critical sphere, obstacle) pair's clearance
+        |O_j A_i| − r_i [m] (+inf: no obstacle; beyond the activation distance a lower
+        bound). closest_points: (T, 2, m) its two surface points (sphere, obstacle) [m].
+        closest_pair: (T, 2) its critical point and obstacle primitive (−1: none).
+        body_clearance: (T, g) each body's (joint's spheres') nearest obstacle clearance [m].
+        self_clearance: (T,) the nearest self pair's clearance |A_i A_k| − r_i − r_k [m]
+        (+inf: no self pairs). closest_self_points: (T, 2, 3) its surface points [m].
+        closest_self_pair: (T, 2) its two critical points. body_self_clearance: (T, g).
+        unavoidable: (T,) rows no θ̇ in the box met. dropped: (T,) pairs left out by the
+        row budget. lambda1: (T, mt), lambda2: (T, r) multipliers (−y and z of the
+        solution). infeasible, stopped, clipped: (T,) flags of each tick (see
+        :class:`~rnnctl.controller.TickInfo`). tick_time: (T,) wall time of kinematics + QP +
+        solver [s]. orientation_error: (T,) |log(R_d Rᵀ)| [rad] of a pose task (empty
+        otherwise). geometry_clearance: (T,) distance between the robot's collision
+        geometry and the obstacles [m] (empty if not measured).
     """
 
     t: np.ndarray
@@ -51,7 +67,15 @@ class Trajectory:
     critical_points: np.ndarray
     obstacle_points: np.ndarray
     clearance: np.ndarray
-    witness_points: np.ndarray
+    closest_points: np.ndarray
+    closest_pair: np.ndarray
+    body_clearance: np.ndarray
+    self_clearance: np.ndarray
+    closest_self_points: np.ndarray
+    closest_self_pair: np.ndarray
+    body_self_clearance: np.ndarray
+    unavoidable: np.ndarray
+    dropped: np.ndarray
     lambda1: np.ndarray
     lambda2: np.ndarray
     infeasible: np.ndarray
@@ -71,10 +95,15 @@ class Trajectory:
                 f"{ticks} ticks would need {need / 1024**3:.1f} GiB of trajectory log (limit "
                 f"{MEMORY_BUDGET / 1024**3:.0f} GiB): shorten the duration or lengthen control_dt"
             )
-        arrays = {
-            k: np.zeros(s, dtype=bool if k in ("infeasible", "stopped", "clipped") else float)
-            for k, s in shapes.items()
-        }
+
+        def empty(k, s):
+            if k in FLAGS:
+                return np.zeros(s, dtype=bool)
+            if k in INDICES:
+                return np.full(s, -1, dtype=np.int64)
+            return np.zeros(s)
+
+        arrays = {k: empty(k, s) for k, s in shapes.items()}
         arrays["t"] = np.arange(ticks) * dt
         return cls(**arrays)
 
@@ -83,6 +112,7 @@ class Trajectory:
         p, robot = controller.problem, controller.robot
         m, a, b = p.space_dim, robot.a, p.obstacle_count
         mt, r = p.task_rows, p.n_rows
+        g = p.bodies.joints.shape[0]
         T = ticks
         return {
             "t": (T,),
@@ -92,8 +122,16 @@ class Trajectory:
             "xd": (T, 3 if p.task.code == POSE else m),
             "critical_points": (T, a, m),
             "obstacle_points": (T, b, m),
-            "clearance": (T, a * b),
-            "witness_points": (T, a * b, m),
+            "clearance": (T,),
+            "closest_points": (T, 2, m),
+            "closest_pair": (T, 2),
+            "body_clearance": (T, g),
+            "self_clearance": (T,),
+            "closest_self_points": (T, 2, 3),
+            "closest_self_pair": (T, 2),
+            "body_self_clearance": (T, g),
+            "unavoidable": (T,),
+            "dropped": (T,),
             "lambda1": (T, mt),
             "lambda2": (T, r),
             "infeasible": (T,),
@@ -192,7 +230,8 @@ def _run(controller: Controller, q: np.ndarray, log: Trajectory, meter, progress
     cols = slice(axes[0], axes[-1] + 1) if contiguous else axes
     x_now = asm.pos[0] if pose else (asm.pos[0, cols][:m] if contiguous else None)
     points = asm.pos[1:, cols] if contiguous else None
-    xd, clear, witness = asm.task[0, :m], asm.rows[:, CLEAR], asm.rows[:, WITNESS : WITNESS + len(axes)]
+    xd, near, closest = asm.task[0, :m], asm.near, asm.closest
+    group, ngroups = problem.bodies.group, problem.bodies.joints.shape[0]
     for k in range(ticks):
         t = float(log.t[k])
         qdot = controller.step(q, t)
@@ -203,8 +242,8 @@ def _run(controller: Controller, q: np.ndarray, log: Trajectory, meter, progress
         log.critical_points[k] = points if points is not None else asm.pos[1:, axes]
         if b:
             log.obstacle_points[k] = problem.reference_points(t)
-            log.clearance[k] = clear
-            log.witness_points[k] = witness
+        _log_pairs(log, k, near, closest, group, ngroups, axes)
+        log.unavoidable[k], log.dropped[k] = info.unavoidable, info.dropped
         log.lambda1[k], log.lambda2[k] = controller.multipliers
         log.infeasible[k], log.stopped[k], log.clipped[k] = info.infeasible, info.stopped, info.clipped
         if pose:
@@ -214,3 +253,26 @@ def _run(controller: Controller, q: np.ndarray, log: Trajectory, meter, progress
         q = robot.integrate(q, qdot, dt)
         if progress is not None and (k % 1000 == 0 or k == ticks - 1):
             progress(k + 1, ticks)
+
+
+def _log_pairs(log: Trajectory, k: int, near, closest, group, ngroups: int, axes) -> None:
+    """Tick k's nearest pairs (from the assembly's ``near`` and ``closest``) into the log."""
+    from rnnctl.qp.buffers import CL_A, CL_B, CL_CLEAR, CL_IA, CL_IB
+    from rnnctl.qp.obstacle_rows import NEAR_OBSTACLE, NEAR_SELF
+
+    if near.shape[0]:
+        body = np.full(ngroups, np.inf)
+        np.minimum.at(body, group, near[:, NEAR_OBSTACLE])
+        log.body_clearance[k] = body
+        body = np.full(ngroups, np.inf)
+        np.minimum.at(body, group, near[:, NEAR_SELF])
+        log.body_self_clearance[k] = body
+    obst, own = closest[0], closest[1]
+    log.clearance[k] = np.min(near[:, NEAR_OBSTACLE]) if near.shape[0] else np.inf
+    log.closest_points[k, 0] = obst[CL_A : CL_A + 3][axes]
+    log.closest_points[k, 1] = obst[CL_B : CL_B + 3][axes]
+    log.closest_pair[k] = obst[CL_IA], obst[CL_IB]
+    log.self_clearance[k] = own[CL_CLEAR]
+    log.closest_self_points[k, 0] = own[CL_A : CL_A + 3]
+    log.closest_self_points[k, 1] = own[CL_B : CL_B + 3]
+    log.closest_self_pair[k] = own[CL_IA], own[CL_IB]

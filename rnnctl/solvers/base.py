@@ -13,7 +13,33 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 
+import numpy as np
 import qpsolvers
+
+#: A row of G with no entry and h at least this [m/s] constrains nothing: an unused row slot
+#: of the controller's QP (:data:`rnnctl.qp.obstacle_rows.INACTIVE` is 1e10).
+UNUSED_ROW = 1e9
+
+
+def live_rows(problem: qpsolvers.Problem) -> tuple[qpsolvers.Problem, np.ndarray]:
+    """``problem`` without its unused rows (G row 0, h ≥ :data:`UNUSED_ROW`).
+
+    The controller's QP keeps a fixed number of row slots, so that persistent solver
+    workspaces and warm starts keep their shape; a solver called afresh (quadprog,
+    Clarabel), a reference or an export wants the rows that mean something. Interior-point
+    solvers in particular lose accuracy on rows 1e10 away from their bound.
+
+    Returns:
+        (the problem with the live rows only — ``problem`` itself if all are —, their
+        indices among G's rows).
+    """
+    if problem.G is None:
+        return problem, np.zeros(0, dtype=np.int64)
+    live = np.flatnonzero((problem.h < UNUSED_ROW) | np.any(problem.G, axis=1))
+    if live.shape[0] == problem.G.shape[0]:
+        return problem, live
+    G, h = (problem.G[live], problem.h[live]) if live.size else (None, None)
+    return qpsolvers.Problem(problem.P, problem.q, G, h, problem.A, problem.b, problem.lb, problem.ub), live
 
 
 class Solver(ABC):

@@ -51,6 +51,14 @@ class _ProxQPWorkspace(Workspace):
         if eps_abs is not None:
             self.qp.settings.eps_abs = eps_abs
             self.qp.settings.eps_rel = 0.0
+            # Warm-started, ProxQP may stop where the primal and dual residuals are below
+            # eps_abs but the duality gap is not (1e-5 off in θ̇ seen on iiwa QPs): check it
+            # on (11). Not on the softened QP, whose objective (weights 1e6, 1e9) is too
+            # large for an absolute gap of eps_abs.
+            if kind != "soft":
+                self.qp.settings.check_duality_gap = True
+                self.qp.settings.eps_duality_gap_abs = eps_abs
+                self.qp.settings.eps_duality_gap_rel = 0.0
         self.qp.settings.verbose = False
         self.qp.settings.max_iter_in = INNER_ITERATIONS
         self.outer_cost = OUTER_COST

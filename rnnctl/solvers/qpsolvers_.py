@@ -7,9 +7,11 @@ high-accuracy reference θ̇* of the benchmark.
 
 from __future__ import annotations
 
+import numpy as np
 import qpsolvers
 
 from rnnctl.exceptions import SolverError
+from rnnctl.solvers.base import live_rows
 from rnnctl.solvers.qp_solver import QPSolver, Workspace
 
 _TOLERANCE_NAMES = {  # the generic eps_abs in each backend's own words
@@ -51,3 +53,15 @@ class QpsolversBackend(QPSolver):
 
     def make_workspace(self, problem: qpsolvers.Problem, kind: str) -> Workspace:
         return _QpsolversWorkspace(self.backend, self.eps_abs)
+
+    def step(self, problem: qpsolvers.Problem) -> qpsolvers.Solution:
+        """Solve the live rows only (an unused row slot, 1e10 from its bound, costs an
+        interior-point solver its accuracy); multipliers come back in ``problem``'s rows."""
+        live, index = live_rows(problem)
+        sol = super().step(live)
+        if live is not problem:
+            z = np.zeros(problem.G.shape[0])
+            if sol.z is not None and index.size:
+                z[index] = sol.z[: index.size]
+            sol.problem, sol.z = problem, z
+        return sol

@@ -32,7 +32,7 @@ from rnnctl.viz.snapshots import (  # noqa: E402
     arm_chain,
     legend_handles,
     obstacle_columns,
-    pair_names,
+    nearest_pair,
 )
 
 #: Frames per second of each format.
@@ -78,8 +78,6 @@ def _planar_view(result, fig):
         fontsize=7,
         loc="lower right",
     )
-    names = pair_names(robot, b)
-
     def update(k: int) -> None:
         chain = arm_chain(robot, log.q[k])
         arm.set_data(chain[:, 0], chain[:, 1])
@@ -91,10 +89,10 @@ def _planar_view(result, fig):
         text = f"t = {log.t[k]:5.2f} s" + ("  QP (11) infeasible" if log.infeasible[k] else "")
         if b:
             obstacles.move(log.obstacle_points[k])
-            p = int(np.argmin(log.clearance[k]))
-            a_point, w = pts[p // b], log.witness_points[k, p]
-            pair.set_data([a_point[0], w[0]], [a_point[1], w[1]])
-            text += f"\n{names[p]}: {log.clearance[k, p]:.4f} m (d = {d:g} m)"
+            near = nearest_pair(log, robot, k, result.scenario)
+            if near is not None:
+                pair.set_data([near.centre[0], near.b[0]], [near.centre[1], near.b[1]])
+                text += f"\n{near.name}: {near.clearance:.4f} m (d = {d:g} m)"
         clock.set_text(text)
 
     moving = b and np.ptp(log.obstacle_points, axis=0).max() > 1e-9
@@ -147,8 +145,6 @@ def _spatial_view(result, fig):
     clock = ax.text2D(
         0.98, 0.97, "", transform=ax.transAxes, ha="right", va="top", fontsize=8, family="monospace"
     )
-    names = pair_names(robot, b)
-
     def update(k: int) -> None:
         joints, tip = robot.positions_3d(log.q[k])
         chain = np.vstack([np.zeros(3), joints, tip])
@@ -159,9 +155,10 @@ def _spatial_view(result, fig):
         if b:
             if moving:
                 draw_obstacles(k)
-            p = int(np.argmin(log.clearance[k]))
-            pair.set_data_3d(*np.array([log.critical_points[k, p // b], log.witness_points[k, p]]).T)
-            text += f"\n{names[p]}: {log.clearance[k, p]:.4f} m"
+            near = nearest_pair(log, robot, k, result.scenario)
+            if near is not None:
+                pair.set_data_3d(*np.array([near.centre, near.b]).T)
+                text += f"\n{near.name}: {near.clearance:.4f} m"
         clock.set_text(text)
 
     return update, [trace, arm, pts, pair, clock] + (drawn if moving else [])

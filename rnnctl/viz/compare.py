@@ -62,10 +62,10 @@ def compare_runs(run_dirs, out_file: str | Path) -> Path:
     for k, run in enumerate(runs):
         traj, style = run.trajectory, STYLES[k % len(STYLES)]
         colour = plt.cm.tab10(k % 10)
-        if traj.clearance.shape[1]:
+        if np.isfinite(traj.clearance).any():
             top.plot(
                 traj.t,
-                traj.clearance.min(axis=1),
+                np.where(np.isfinite(traj.clearance), traj.clearance, np.nan),
                 style,
                 color=colour,
                 lw=1.2,

@@ -19,7 +19,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from rnnctl.viz.snapshots import pair_names, plot_snapshots  # noqa: E402
+from rnnctl.viz.snapshots import plot_snapshots  # noqa: E402
 
 #: File names written by :func:`plot_run` for every run (3-D runs add path3d/snapshots3d).
 FIGURES = (
@@ -112,13 +112,23 @@ def plot_run(result, out_dir: Path) -> list[Path]:
     return [save(fig, Path(out_dir) / name) for name, fig in build_figures(result).items()]
 
 
+def body_names(robot, result) -> list[str]:
+    """The name of each body (the spheres one joint carries): its first sphere's link."""
+    tables = result.controller.problem.bodies if getattr(result, "controller", None) else None
+    if tables is None:
+        from rnnctl.qp.bodies import body_tables
+
+        tables = body_tables(robot, None)
+    return [robot.point_links[tables.members[tables.start[g]]] for g in range(tables.joints.shape[0])]
+
+
 def build_figures(result) -> dict:
     """The figures of :data:`FIGURES`, by file name (open matplotlib figures: save or close them)."""
     log, robot = result.trajectory, result.robot
     t = log.t
     d = float(result.metrics["safety_distance_m"])
     colours = [plt.cm.tab10(j % 10) for j in range(robot.n)]
-    names = pair_names(robot, log.obstacle_points.shape[1])
+    bodies = body_names(robot, result)
 
     def tracking(ax):
         err = np.abs(log.xd - log.x)
@@ -127,11 +137,17 @@ def build_figures(result) -> dict:
         ax.semilogy(t, np.maximum(np.linalg.norm(log.xd - log.x, axis=1), 1e-12), "k", lw=1, label="|e|")
 
     def clearance(ax):
-        if log.clearance.size:
-            for k in np.argsort(log.clearance.min(axis=0))[:6]:
-                ax.plot(t, log.clearance[:, k], lw=1, label=names[k])
+        body = np.where(np.isfinite(log.body_clearance), log.body_clearance, np.nan)
+        low = np.nanmin(body, axis=0) if body.size and np.isfinite(body).any() else np.array([])
+        for k in np.argsort(np.where(np.isfinite(low), low, np.inf))[:6] if low.size else []:
+            if np.isfinite(low[k]):
+                ax.plot(t, body[:, k], lw=1, label=bodies[k])
+        own = np.where(np.isfinite(log.self_clearance), log.self_clearance, np.nan)
+        if np.isfinite(own).any():
+            ax.plot(t, own, "k:", lw=1, label="self (nearest pair of links)")
         ax.axhline(d, color="r", ls="--", lw=1, label=f"d = {d:g} m")
-        if log.clearance.size and log.clearance.min() < d / 2:  # near a collision: show where 0 is
+        finite = log.clearance[np.isfinite(log.clearance)]
+        if finite.size and finite.min() < d / 2:  # near a collision: show where 0 is
             ax.axhline(0.0, color="k", lw=0.6, label="contact (0 m)")
 
     def velocities(ax):
@@ -149,11 +165,11 @@ def build_figures(result) -> dict:
         if log.lambda2.size:
             active = np.flatnonzero(np.abs(log.lambda2).max(axis=0) > 0)
             for k in active[:8]:
-                ax.plot(t, log.lambda2[:, k], lw=1, label=names[k] if k < len(names) else f"row {k}")
+                ax.plot(t, log.lambda2[:, k], lw=1, label=f"row {k + 1}")
 
     return {
         "tracking_error.png": _time_plot(result, "tracking error [m]", tracking),
-        "clearance.png": _time_plot(result, "clearance |O_j A_i| − r_i [m]", clearance),
+        "clearance.png": _time_plot(result, "clearance per body, min |O_j A_i| − r_i [m]", clearance),
         "joint_velocities.png": _time_plot(result, "θ̇ [rad/s]", velocities),
         "joint_angles.png": _time_plot(result, "θ [rad]", angles),
         "lambda2.png": _time_plot(result, LAMBDA2_LABEL, multipliers),

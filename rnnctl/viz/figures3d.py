@@ -153,8 +153,8 @@ def build_figures_3d(result) -> dict:
     for ob, cols in obstacle_columns(scenario):
         draw_obstacle(ax, ob, traj.obstacle_points[worst, cols], d, z_range)
         extent.append(obstacle_extent(ob, traj.obstacle_points[worst, cols], d, z_range))
-    p = nearest_pair(traj, worst)
-    if p is not None:
+    pair = nearest_pair(traj, robot, worst, scenario)
+    if pair is not None:
         joints, tip = robot.positions_3d(traj.q[worst])
         chain = np.vstack([np.zeros(3), joints, tip])
         ax.plot(*chain.T, "-", color=WORST_COLOUR, lw=2.5, label=f"t = {traj.t[worst]:.2f} s (min clearance)")
@@ -163,12 +163,8 @@ def build_figures_3d(result) -> dict:
                 ax.plot_wireframe(*sphere_grid(a_i, r, 8), color=WORST_COLOUR, lw=0.4, alpha=0.6)
             else:
                 ax.scatter(*a_i, color=WORST_COLOUR, s=6)
-        a_i, w = (
-            traj.critical_points[worst, p // traj.obstacle_points.shape[1]],
-            traj.witness_points[worst, p],
-        )
         ax.plot(
-            *np.array([a_i, w]).T, color="k", lw=1.5, label=f"nearest pair, {traj.clearance[worst, p]:.3f} m"
+            *np.array([pair.centre, pair.b]).T, color="k", lw=1.5, label=f"nearest pair, {pair.clearance:.3f} m"
         )
     equal_axes(ax, np.vstack(extent))
     ax.set_title(

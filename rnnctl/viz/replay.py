@@ -26,7 +26,7 @@ from pinocchio.visualize import MeshcatVisualizer
 
 from rnnctl.viz import replay_scene as rs
 from rnnctl.viz.scene import SceneRecorder
-from rnnctl.viz.snapshots import obstacle_columns, pair_names
+from rnnctl.viz.snapshots import nearest_pair, obstacle_columns
 
 #: Animation key frames per simulated second (decimation of the 1 kHz log).
 REPLAY_FPS = 20
@@ -207,12 +207,14 @@ def write_replay(result, path: str | Path, fps: float = REPLAY_FPS) -> Path:
 
     points, source = _robot(vis, tracks, robot, traj.q[keys])
     b = traj.obstacle_points.shape[1]
-    nearest = np.argmin(traj.clearance[keys], axis=1) if b else None
-    _critical_points(vis, tracks, robot, points, None if nearest is None else nearest // b)
+    pairs = [nearest_pair(traj, robot, int(k), result.scenario) for k in keys] if b else []
+    reach = bool(pairs) and all(p is not None for p in pairs)
+    nearest = np.array([p.point for p in pairs]) if reach else None
+    _critical_points(vis, tracks, robot, points, nearest)
     _obstacles(vis, tracks, result.scenario, lift(traj.obstacle_points[keys]), d, lift.normal)
-    if b:
+    if reach:
         frames = np.arange(len(keys))
-        _nearest_pair(vis, tracks, points[frames, nearest // b], lift(traj.witness_points[keys, nearest]))
+        _nearest_pair(vis, tracks, points[frames, nearest], lift(np.array([p.b for p in pairs])))
     path_ticks = sample_ticks(traj.t, PATH_RATE)
     rs.add_line(vis, "/meshcat/paths/target", lift(traj.xd[path_ticks]), rs.TARGET)
     rs.add_line(vis, "/meshcat/paths/trace", lift(traj.x[path_ticks]), rs.TRACE)
@@ -225,11 +227,10 @@ def write_replay(result, path: str | Path, fps: float = REPLAY_FPS) -> Path:
     _frame_scene(vis, np.vstack([points.reshape(-1, 3), lift(traj.xd), lift(traj.x)]), lift.normal, floor)
     vis.window.send(SetAnimation(tracks, play=False))
 
-    names = pair_names(robot, b)
     info = {
         "t": np.round(traj.t[keys], 4).tolist(),
-        "pair": [names[p] for p in nearest] if b else [],
-        "clearance": np.round(traj.clearance[keys, nearest], 5).tolist() if b else [],
+        "pair": [p.name for p in pairs] if reach else [],
+        "clearance": [round(p.clearance, 5) for p in pairs] if reach else [],
         "d": d,
     }
     title = f"{result.scenario.name} — {result.metrics.get('solver', '')}"

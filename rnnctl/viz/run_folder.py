@@ -138,6 +138,7 @@ def load_run(folder: str | Path, with_scenario: bool = True) -> RunFolder:
     scenario = load_scenario(copy).with_overrides(
         duration=float(run.metrics.get("duration_s", 0.0)) or None,
         avoidance=run.metrics.get("avoidance"),
+        self_collision=run.metrics.get("self_collision"),
     )
     robot = scenario.load_robot()
     traj = run.trajectory

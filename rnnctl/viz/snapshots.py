@@ -10,6 +10,8 @@ The same artists serve the animation (:mod:`rnnctl.viz.animation`).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -41,19 +43,59 @@ def arm_chain(robot, q: np.ndarray) -> np.ndarray:
     return np.vstack([joints, tip])[:, list(robot.task_axes)]
 
 
-def pair_names(robot, b: int) -> list[str]:
-    """Names ``A–Oj`` of the (critical point, obstacle point) pairs, in the rows' order (i-major)."""
-    return [f"{cp.name}–O{j + 1}" for cp in robot.critical_points for j in range(b)]
+def pair_name(robot, i: int, j: int) -> str:
+    """Name ``A–Oj`` of the pair (critical point i, obstacle primitive j)."""
+    return f"{robot.critical_points[i].name}–O{j + 1}"
 
 
-def nearest_pair(traj, k: int) -> int | None:
-    """Index of the pair (row) with the least clearance at tick ``k``, or None without obstacles."""
-    return int(np.argmin(traj.clearance[k])) if traj.clearance.shape[1] else None
+class Pair(NamedTuple):
+    """The nearest (critical sphere, obstacle) pair of one tick.
+
+    Attributes:
+        a, b: The sphere's and the obstacle's surface points, on the task axes [m].
+        centre: The sphere's centre [m]. clearance: [m]. name: ``A–Oj``.
+        point: The critical point's index.
+    """
+
+    a: np.ndarray
+    b: np.ndarray
+    centre: np.ndarray
+    clearance: float
+    name: str
+    point: int
+
+
+def nearest_pair(traj, robot, k: int, scenario=None) -> Pair | None:
+    """The nearest (critical point, obstacle) pair at tick ``k``.
+
+    The log holds it when it was within the controller's activation distance; beyond that
+    (the controller only knew a lower bound) it is measured here from ``scenario``'s
+    obstacles, if given. None: no obstacle.
+    """
+    i, j = (int(x) for x in traj.closest_pair[k])
+    if i >= 0 and j >= 0:
+        a, b = traj.closest_points[k]
+        return Pair(a, b, traj.critical_points[k, i], float(traj.clearance[k]), pair_name(robot, i, j), i)
+    if scenario is None or not scenario.obstacles:
+        return None
+    centres = traj.critical_points[k]
+    best = None
+    start = 0
+    for ob in scenario.obstacles:
+        near = ob.proximity(centres, float(traj.t[k]))
+        clear = near.distance - robot.radii[:, None]
+        i, c = np.unravel_index(int(np.argmin(clear)), clear.shape)
+        if best is None or clear[i, c] < best[0]:
+            best = (float(clear[i, c]), i, start + c, near.normal[i, c], near.witness[i, c])
+        start += near.distance.shape[1]
+    clear, i, j, normal, witness = best
+    return Pair(centres[i] - robot.radii[i] * normal, witness, centres[i], clear, pair_name(robot, i, j), int(i))
 
 
 def worst_tick(traj) -> int:
     """The tick of minimum clearance (0 without obstacles)."""
-    return int(np.argmin(traj.clearance.min(axis=1))) if traj.clearance.shape[1] else 0
+    finite = np.isfinite(traj.clearance)
+    return int(np.argmin(np.where(finite, traj.clearance, np.inf))) if finite.any() else 0
 
 
 def _outline_patch(outline: Outline, centre: np.ndarray, **style):
@@ -176,10 +218,11 @@ def plot_snapshots(result, title: str, every: float = 0.5):
         chain = arm_chain(robot, log.q[k])
         ax.plot(chain[:, 0], chain[:, 1], "-", color=WORST_COLOUR, lw=2.2, zorder=5)
         draw_critical_points(ax, robot, log.critical_points[k], WORST_COLOUR)
-        p = nearest_pair(log, k)
-        a_point, witness = log.critical_points[k, p // b], log.witness_points[k, p]
-        ax.plot([a_point[0], witness[0]], [a_point[1], witness[1]], color="k", lw=1.2, zorder=6)
-        worst = f"t = {log.t[k]:.2f} s: min clearance {log.clearance[k, p]:.4f} m ({pair_names(robot, b)[p]})"
+        pair = nearest_pair(log, robot, k, result.scenario)
+        if pair is not None:
+            ax.plot([pair.centre[0], pair.b[0]], [pair.centre[1], pair.b[1]], color="k", lw=1.2, zorder=6)
+        worst = f"t = {log.t[k]:.2f} s: min clearance {log.clearance[k]:.4f} m"
+        worst += f" ({pair.name})" if pair is not None else ""
         radii = "radius r_i" if robot.radii.max() > 0 else "r_i = 0"
         handles += [
             Line2D([], [], color=WORST_COLOUR, lw=2.2, label=worst),
