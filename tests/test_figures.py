@@ -116,7 +116,7 @@ def test_critical_point_radii_drawn():
     k = worst_tick(result.trajectory)
     fig = plot_snapshots(result, "t")
     circles = [p for p in fig.axes[0].patches if isinstance(p, Circle) and not p.get_gid()]
-    for point, r in zip(result.trajectory.critical_points[k], result.robot.radii, strict=True):
+    for point, r in zip(result.robot.points_at(result.trajectory.q[k])[0], result.robot.radii, strict=True):
         assert any(
             c.get_radius() == pytest.approx(r) and np.allclose(c.center, point[:2]) for c in circles
         ), f"no circle of radius {r} at {point[:2]}"

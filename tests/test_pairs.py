@@ -17,6 +17,7 @@ from rnnctl import Controller, load_robot
 from rnnctl.obstacles import Box, PointSet, Sphere
 from rnnctl.qp import ControlParameters, ControlProblem, FixedPoint, PoseTask
 from rnnctl.qp.bodies import SelfCollision
+from rnnctl.scenario import parse_scenario
 from rnnctl.qp.obstacle_rows import KIND, OBSTACLE_PAIR, PAIR_A, PAIR_B, SELF_PAIR, UNAVOIDABLE
 
 EPS = 1e-6
@@ -224,3 +225,31 @@ def test_self_collision_setting_is_checked():
         ControlParameters(activation_distance=0.0)
     with pytest.raises(Exception, match="row_budget"):
         ControlParameters(row_budget=0)
+
+
+def test_the_log_of_a_10_s_run_stays_small_whatever_the_pair_count(tmp_path):
+    """A panda reaching among 31 cuboids (27 spheres × 31 + its self pairs: over 1,000 pairs)
+    for 10 s at 1 kHz: the log holds the nearest pairs and per-body clearances, not one value
+    per pair, and trajectory.npz stays under 10 MB."""
+    from rnnctl.sim import simulate
+    from rnnctl.sim.output import TRAJECTORY_FILE, write_run_files
+
+    rng = np.random.default_rng(0)
+    data = {
+        "robot": "panda",
+        "duration": 10.0,
+        "q0": panda().home[:7].tolist(),
+        "controller": {"safety_distance": 0.02},
+        "task": {"kind": "position"},
+        "target": {"kind": "circle", "center": [0.3, 0.0, 0.5], "radius": 0.1, "angular_velocity": 0.6},
+        "obstacles": [
+            {"kind": "box", "center": c.tolist(), "half_extents": [0.05, 0.05, 0.05]}
+            for c in rng.uniform([-0.8, -0.8, 0.0], [0.8, 0.8, 1.0], (80, 3))
+            if np.linalg.norm(c[:2]) > 0.45
+        ][:31],
+    }
+    sc = parse_scenario(data, "clutter.toml")
+    result = simulate(sc, "rnn", geometry=False)
+    assert result.controller.problem.pair_keys > 1000 and len(sc.obstacles) == 31
+    write_run_files(result, tmp_path, figures=False)
+    assert (tmp_path / TRAJECTORY_FILE).stat().st_size < 10e6

@@ -90,7 +90,7 @@ def test_robot_follows_the_logged_joint_angles(iiwa_page):
             np.testing.assert_allclose(positions[j], gdata.oMg[g].translation, atol=1e-6)
     for i, cp in enumerate(robot.critical_points):
         positions = values(clips[f"/meshcat/critical/{cp.name}"][".position"], 3)
-        np.testing.assert_allclose(positions, traj.critical_points[keys, i], atol=1e-6)
+        np.testing.assert_allclose(positions, robot.points_at(traj.q[keys])[:, i], atol=1e-6)
         sphere = objects(commands)[f"/meshcat/critical/{cp.name}"]["geometries"][0]
         assert sphere["radius"] == pytest.approx(robot.radii[i])
 
@@ -107,7 +107,7 @@ def test_nearest_pair_highlighted(iiwa_page):
     want_point, want_witness = [], []
     for k in keys:
         best = None
-        for i, p in enumerate(traj.critical_points[k]):
+        for i, p in enumerate(robot.points_at(traj.q[k])[0]):
             for ob in result.scenario.obstacles:
                 for dist, n, _ in reference.nearest(ob, p, traj.t[k]):
                     if best is None or dist - robot.radii[i] < best[0]:

@@ -309,6 +309,12 @@ class Robot:
             self._jac[0].copy(),
         )
 
+    def points_at(self, q: np.ndarray) -> np.ndarray:
+        """The critical points' centres A_i on the task axes at each row of ``q``: (T, nq) →
+        (T, a, m) [m] ((nq,) → (1, a, m))."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        return np.array([self.kinematics(row).points for row in q]).reshape(q.shape[0], self.a, self.m)
+
     def positions_3d(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """World positions (3-D) of the joints and of the task point, for drawing the arm."""
         q = np.ascontiguousarray(q, dtype=float)

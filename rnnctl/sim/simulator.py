@@ -40,8 +40,8 @@ class Trajectory:
     Attributes:
         t: (T,) [s]. q: (T, nq) configuration. qdot: (T, n) command [rad/s].
         x: (T, m) task position [m]. xd: (T, m) desired position [m].
-        critical_points: (T, a, m) sphere centres [m]. obstacle_points: (T, b, m) obstacles'
-        reference points [m].
+        obstacle_points: (T, b, m) obstacles' reference points [m]. (The critical spheres'
+        centres follow from q: :meth:`Robot.points_at <rnnctl.robot.Robot.points_at>`.)
         clearance: (T,) the nearest (critical sphere, obstacle) pair's clearance
         |O_j A_i| − r_i [m] (+inf: no obstacle; beyond the activation distance a lower
         bound). closest_points: (T, 2, m) its two surface points (sphere, obstacle) [m].
@@ -64,7 +64,6 @@ class Trajectory:
     qdot: np.ndarray
     x: np.ndarray
     xd: np.ndarray
-    critical_points: np.ndarray
     obstacle_points: np.ndarray
     clearance: np.ndarray
     closest_points: np.ndarray
@@ -120,7 +119,6 @@ class Trajectory:
             "qdot": (T, robot.n),
             "x": (T, 3 if p.task.code == POSE else m),
             "xd": (T, 3 if p.task.code == POSE else m),
-            "critical_points": (T, a, m),
             "obstacle_points": (T, b, m),
             "clearance": (T,),
             "closest_points": (T, 2, m),
@@ -229,7 +227,6 @@ def _run(controller: Controller, q: np.ndarray, log: Trajectory, meter, progress
     contiguous = axes == list(range(axes[0], axes[-1] + 1))
     cols = slice(axes[0], axes[-1] + 1) if contiguous else axes
     x_now = asm.pos[0] if pose else (asm.pos[0, cols][:m] if contiguous else None)
-    points = asm.pos[1:, cols] if contiguous else None
     xd, near, closest = asm.task[0, :m], asm.near, asm.closest
     group, ngroups = problem.bodies.group, problem.bodies.joints.shape[0]
     for k in range(ticks):
@@ -239,7 +236,6 @@ def _run(controller: Controller, q: np.ndarray, log: Trajectory, meter, progress
         log.q[k], log.qdot[k] = q, qdot
         log.x[k] = x_now if x_now is not None else asm.pos[0, axes][:m]
         log.xd[k] = xd
-        log.critical_points[k] = points if points is not None else asm.pos[1:, axes]
         if b:
             log.obstacle_points[k] = problem.reference_points(t)
         _log_pairs(log, k, near, closest, group, ngroups, axes)

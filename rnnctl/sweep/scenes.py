@@ -236,7 +236,7 @@ def generate_scene(robot_name: str, seed: int, spec: SceneSpec | None = None) ->
         log, metrics = _free_run(free)
         if metrics.stopped_ticks or not metrics.tracking_error_steady_max_m < spec.track_tolerance:
             continue
-        cps = log.critical_points
+        cps = robot.points_at(log.q)
         spread = np.ptp(cps, axis=0).max(axis=1)
         movable, fixed = np.flatnonzero(spread > 0.01), np.flatnonzero(spread <= 1e-6)
         every = max(1, int(round(0.01 / spec.control_dt)))

@@ -82,7 +82,7 @@ def _planar_view(result, fig):
         chain = arm_chain(robot, log.q[k])
         arm.set_data(chain[:, 0], chain[:, 1])
         trace.set_data(log.x[: k + 1, 0], log.x[: k + 1, 1])
-        pts = log.critical_points[k]
+        pts = robot.points_at(log.q[k])[0]
         markers.set_data(pts[:, 0], pts[:, 1])
         for circle, p in zip(circles, pts[robot.radii > 0], strict=True):
             circle.set_center(tuple(p[:2]))
@@ -150,7 +150,7 @@ def _spatial_view(result, fig):
         chain = np.vstack([np.zeros(3), joints, tip])
         arm.set_data_3d(*chain.T)
         trace.set_data_3d(*log.x[: k + 1].T)
-        pts.set_data_3d(*log.critical_points[k].T)
+        pts.set_data_3d(*robot.points_at(log.q[k])[0].T)
         text = f"t = {log.t[k]:5.2f} s" + ("  QP (11) infeasible" if log.infeasible[k] else "")
         if b:
             if moving:

@@ -158,7 +158,7 @@ def build_figures_3d(result) -> dict:
         joints, tip = robot.positions_3d(traj.q[worst])
         chain = np.vstack([np.zeros(3), joints, tip])
         ax.plot(*chain.T, "-", color=WORST_COLOUR, lw=2.5, label=f"t = {traj.t[worst]:.2f} s (min clearance)")
-        for a_i, r in zip(traj.critical_points[worst], robot.radii, strict=True):
+        for a_i, r in zip(robot.points_at(traj.q[worst])[0], robot.radii, strict=True):
             if r > 0:
                 ax.plot_wireframe(*sphere_grid(a_i, r, 8), color=WORST_COLOUR, lw=0.4, alpha=0.6)
             else:

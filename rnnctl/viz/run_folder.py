@@ -46,6 +46,11 @@ class RunFolder:
     robot: Robot | None = None
 
 
+def robot_groups(robot: Robot) -> int:
+    """Number of bodies (joints carrying critical spheres) of ``robot``: the log's body columns."""
+    return len(set(robot.layout.ints[1:, 0].tolist()))
+
+
 def _robot_line(text: str, robot: str) -> str:
     """``text`` with its top-level ``robot = "…"`` value replaced by ``robot``, or unchanged."""
     pattern = re.compile(r"""^(robot\s*=\s*)("[^"\n]*"|'[^'\n]*')""", re.MULTILINE)
@@ -142,11 +147,12 @@ def load_run(folder: str | Path, with_scenario: bool = True) -> RunFolder:
     )
     robot = scenario.load_robot()
     traj = run.trajectory
-    if traj.q.shape[1] != robot.nq or traj.critical_points.shape[1:] != (robot.a, robot.m):
+    groups = robot_groups(robot)
+    if traj.q.shape[1] != robot.nq or traj.body_clearance.shape[1] != groups:
         raise RunFolderError(
             folder,
-            f"trajectory.npz (q of {traj.q.shape[1]} coordinates, {traj.critical_points.shape[1]} critical "
-            f"points) does not fit the robot {robot.name} of {SCENARIO_FILE} ({robot.nq}, {robot.a})",
+            f"trajectory.npz (q of {traj.q.shape[1]} coordinates, {traj.body_clearance.shape[1]} bodies) does not "
+            f"fit the robot {robot.name} of {SCENARIO_FILE} ({robot.nq} coordinates, {groups} bodies)",
         )
     run.scenario, run.robot = scenario, robot
     return run

@@ -75,10 +75,11 @@ def nearest_pair(traj, robot, k: int, scenario=None) -> Pair | None:
     i, j = (int(x) for x in traj.closest_pair[k])
     if i >= 0 and j >= 0:
         a, b = traj.closest_points[k]
-        return Pair(a, b, traj.critical_points[k, i], float(traj.clearance[k]), pair_name(robot, i, j), i)
+        centre = robot.points_at(traj.q[k])[0, i]
+        return Pair(a, b, centre, float(traj.clearance[k]), pair_name(robot, i, j), i)
     if scenario is None or not scenario.obstacles:
         return None
-    centres = traj.critical_points[k]
+    centres = robot.points_at(traj.q[k])[0]
     best = None
     start = 0
     for ob in scenario.obstacles:
@@ -217,7 +218,7 @@ def plot_snapshots(result, title: str, every: float = 0.5):
                 )
         chain = arm_chain(robot, log.q[k])
         ax.plot(chain[:, 0], chain[:, 1], "-", color=WORST_COLOUR, lw=2.2, zorder=5)
-        draw_critical_points(ax, robot, log.critical_points[k], WORST_COLOUR)
+        draw_critical_points(ax, robot, robot.points_at(log.q[k])[0], WORST_COLOUR)
         pair = nearest_pair(log, robot, k, result.scenario)
         if pair is not None:
             ax.plot([pair.centre[0], pair.b[0]], [pair.centre[1], pair.b[1]], color="k", lw=1.2, zorder=6)
