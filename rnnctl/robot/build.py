@@ -202,6 +202,7 @@ def build_robot(
             visual_model=visual,
             source=spec.urdf,
             home=home,
+            srdf=spec.srdf,
         )
     except InvalidInput as exc:  # a home of the wrong length
         raise RobotSpecError(spec.source, str(exc), "home") from exc

@@ -38,6 +38,7 @@ ARMS: dict[str, dict[str, Any]] = {
     "ur5": {
         "description": "Universal Robots UR5, 6 joints, tool0 task",
         "urdf": "ur_description/urdf/ur5_robot.urdf",
+        "srdf": "ur_description/srdf/ur5.srdf",  # no states; its disable_collisions (rnnctl.robot.pairs)
         "home": _UR_HOME,
         "task_frame": "tool0",
     },

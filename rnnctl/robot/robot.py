@@ -83,6 +83,9 @@ class Robot:
         source: Optional path of the URDF the model came from.
         home: Optional default configuration (nq coordinates or n joint angles); the zero
             configuration if not given. Kept as :attr:`home`, shape (nq,).
+        srdf: Optional path of the robot's SRDF (its ``disable_collisions`` give the link
+            pairs not checked for self-collision, :mod:`rnnctl.robot.pairs`). Kept as
+            :attr:`srdf`.
 
     Raises:
         RobotModelError: An unsupported joint, missing limits, or bad task axes.
@@ -101,6 +104,7 @@ class Robot:
         visual_model: pin.GeometryModel | None = None,
         source: str | Path | None = None,
         home: Sequence[float] | np.ndarray | None = None,
+        srdf: str | Path | None = None,
     ):
         if not isinstance(model, pin.Model):
             raise RobotModelError(f"expected a pinocchio.Model, got {type(model).__name__}")
@@ -117,6 +121,7 @@ class Robot:
         self.collision_model = collision_model
         self._visual_model = visual_model
         self.source = None if source is None else Path(source)
+        self.srdf = None if srdf is None else Path(srdf)
         self.critical_points = tuple(critical_points)
         if len({cp.name for cp in self.critical_points}) != len(self.critical_points):
             raise RobotModelError(f"{self.name}: critical point names must be unique")
@@ -172,6 +177,15 @@ class Robot:
         return self.model.addFrame(
             pin.Frame(new_name, parent.parentJoint, fid, placement, pin.FrameType.OP_FRAME)
         )
+
+    @property
+    def point_links(self) -> tuple[str, ...]:
+        """The URDF link of each critical point: the body frame at or above its frame, shape (a,).
+
+        See :func:`link_of_frame`. Self-collision pairs (:mod:`rnnctl.robot.pairs`) are
+        decided on these names.
+        """
+        return tuple(link_of_frame(self.model, fid) for fid in self.point_frame_ids)
 
     @property
     def visual_model(self) -> pin.GeometryModel | None:
@@ -304,6 +318,42 @@ def _float_vector(values, name: str) -> np.ndarray:
     if v.ndim != 1 or not np.all(np.isfinite(v)):
         raise InvalidInput(f"{name} must be a 1-D vector of finite numbers, got {values!r}")
     return v
+
+
+def link_of_frame(model: pin.Model, frame: int) -> str:
+    """The URDF link a frame is fixed to: the first BODY frame at or above it.
+
+    Walks ``Frame.parentFrame`` from ``frame`` (itself included) to a BODY frame on the same
+    Pinocchio joint. A JOINT frame's parent is the link *before* the joint, which moves
+    with another joint: for it (and for a walk that leaves the joint) the answer is the
+    body the joint moves (the BODY frame whose parent is that joint's frame). A model
+    without body frames on that joint (built in code, not from a URDF) gives the joint's name.
+
+    Args:
+        frame: Index of the frame in ``model.frames``.
+    """
+    joint = model.frames[frame].parentJoint
+    f = frame
+    while True:
+        fr = model.frames[f]
+        if fr.parentJoint != joint:
+            break
+        if fr.type == pin.FrameType.BODY:
+            return fr.name
+        if fr.type == pin.FrameType.JOINT or f == fr.parentFrame:
+            break
+        f = fr.parentFrame
+    for fr in model.frames:  # the body the joint moves
+        if (
+            fr.type == pin.FrameType.BODY
+            and fr.parentJoint == joint
+            and model.frames[fr.parentFrame].type == pin.FrameType.JOINT
+        ):
+            return fr.name
+    for fr in model.frames:
+        if fr.type == pin.FrameType.BODY and fr.parentJoint == joint:
+            return fr.name
+    return model.names[joint]
 
 
 def frame_id(model: pin.Model, name: str, context: str = "") -> int:
