@@ -17,6 +17,7 @@ from rnnctl.exceptions import (
     NumericalError,
     ObstacleFileError,
     OutputError,
+    PairsFileError,
     RnnctlError,
     RobotModelError,
     RunFolderError,
@@ -24,6 +25,7 @@ from rnnctl.exceptions import (
     ScenarioError,
     SolverError,
     ToolNotFound,
+    UnknownLink,
     UnknownScenario,
 )
 from rnnctl.obstacles import Box, Capsule, ConvexMesh, Cylinder, PointCloud, PointSet, Sphere, noise_margin
@@ -39,7 +41,7 @@ from rnnctl.qp import (
     PositionTask,
     Posture,
 )
-from rnnctl.robot import CriticalPoint, Robot, load_robot
+from rnnctl.robot import CollisionPairs, CriticalPoint, Robot, SelfClearance, default_pairs, load_robot
 from rnnctl.scenario import Scenario, load_scenario
 from rnnctl.sim import simulate
 from rnnctl.solvers import RNN, RNNSettings, SolverSpec, make_solver
@@ -53,12 +55,14 @@ __all__ = [
     "Capsule",
     "Circle",
     "ClassK",
+    "CollisionPairs",
     "Controller",
     "ControlParameters",
     "ControlProblem",
     "ConvexMesh",
     "CriticalPoint",
     "Cylinder",
+    "default_pairs",
     "EmptyPointCloud",
     "FixedPoint",
     "InvalidClassK",
@@ -72,6 +76,7 @@ __all__ = [
     "NumericalError",
     "ObstacleFileError",
     "OutputError",
+    "PairsFileError",
     "Path",
     "PointCloud",
     "PointSet",
@@ -87,11 +92,13 @@ __all__ = [
     "RunTooLarge",
     "Scenario",
     "ScenarioError",
+    "SelfClearance",
     "simulate",
     "SolverError",
     "SolverSpec",
     "Sphere",
     "TickInfo",
     "ToolNotFound",
+    "UnknownLink",
     "UnknownScenario",
 ]

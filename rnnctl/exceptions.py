@@ -79,6 +79,34 @@ class InvalidFrame(RobotModelError):
         super().__init__(f"{prefix}frame {frame!r} {what}; valid frames: " + ", ".join(self.valid))
 
 
+class UnknownLink(InvalidInput):
+    """A link name (of a self-collision pair) is not a link of the robot.
+
+    Attributes:
+        link: The name asked for.
+        valid: Every link name of the robot (the candidates).
+    """
+
+    def __init__(self, link: str, valid: Iterable[str], context: str = ""):
+        self.link = link
+        self.valid = sorted(valid)
+        prefix = f"{context}: " if context else ""
+        super().__init__(f"{prefix}link {link!r} does not exist; valid links: " + ", ".join(self.valid))
+
+
+class PairsFileError(RobotModelError):
+    """A collision-pairs file (TOML) is malformed or does not fit the robot.
+
+    Attributes:
+        source: The file (or text) the error was found in.
+        key: The dotted key of the offending entry, or ``None`` for the whole file.
+    """
+
+    def __init__(self, source: str, message: str, key: str | None = None):
+        self.source, self.key = source, key
+        super().__init__(f"{source}: " + (message if key is None else f"[{key}] {message}"))
+
+
 class InvalidObstacle(InvalidInput):
     """An obstacle (or a measurement of one) has the wrong shape or non-finite values."""
 

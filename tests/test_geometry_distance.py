@@ -1,4 +1,5 @@
-"""CollisionClearance against independent distances: point–triangle, point–box, point–cylinder, spheres."""
+"""CollisionClearance and SelfClearance against independent distances: point–triangle, point–box,
+point–cylinder, spheres, balls and cubes of known placement, hull depths from the raw vertices."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import pinocchio as pin
 import pytest
 
 from rnnctl.exceptions import InvalidInput, RobotModelError
-from rnnctl.robot.distance import CollisionClearance
+from rnnctl.robot.distance import CollisionClearance, SelfClearance
 from rnnctl.robot.loading import load_robot, models_dir
 
 
@@ -167,3 +168,189 @@ def test_hull_bound_mode_is_a_lower_bound():
         assert f.exact == (
             f.geometry.startswith("panda_leftfinger") or f.geometry.startswith("panda_rightfinger")
         )
+
+
+# -- SelfClearance ---------------------------------------------------------------------------
+
+_CUBE_V = [(x, y, z) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]
+_CUBE_F = [(1, 3, 4, 2), (5, 6, 8, 7), (1, 2, 6, 5), (3, 7, 8, 4), (1, 5, 7, 3), (2, 4, 8, 6)]
+
+
+def _obj(path, boxes):
+    """An OBJ file of axis-aligned boxes ((centre, half side) each): one mesh, concave if several."""
+    lines = []
+    for k, (centre, half) in enumerate(boxes):
+        lines += [
+            f"v {centre[0] + half * x} {centre[1] + half * y} {centre[2] + half * z}" for x, y, z in _CUBE_V
+        ]
+        lines += ["f " + " ".join(str(8 * k + i) for i in face) for face in _CUBE_F]
+    path.write_text("\n".join(lines) + "\n")
+    return path.name
+
+
+def _three_links(tmp_path, first: str, last: str):
+    """link1 (x slide) - link2 (z turn, a 1 cm ball) - link3 (x slide, 0.3 m further).
+
+    Only link1-link3 is checked (the others are adjacent)."""
+    return load_robot(
+        _urdf(tmp_path, first, last), task_frame="link3", critical_points=[{"name": "p", "frame": "link3"}]
+    )
+
+
+def _urdf(tmp_path, first: str, last: str):
+    joint = (
+        '<joint name="{n}" type="{t}"><parent link="{p}"/><child link="{c}"/><origin xyz="{o}"/>'
+        '<axis xyz="{a}"/><limit lower="-1" upper="1" velocity="1" effort="1"/></joint>'
+    )
+    link = '<link name="{n}"><collision><geometry>{g}</geometry></collision></link>'
+    text = "".join(
+        [
+            '<robot name="three">',
+            '<link name="base"/>',
+            link.format(n="link1", g=first),
+            link.format(n="link2", g='<sphere radius="0.01"/>'),
+            link.format(n="link3", g=last),
+            joint.format(n="j1", t="prismatic", p="base", c="link1", o="0 0 0", a="1 0 0"),
+            joint.format(n="j2", t="revolute", p="link1", c="link2", o="0 0 0", a="0 0 1"),
+            joint.format(n="j3", t="prismatic", p="link2", c="link3", o="0.3 0 0", a="1 0 0"),
+            "</robot>",
+        ]
+    )
+    path = tmp_path / "three.urdf"
+    path.write_text(text)
+    return path
+
+
+def test_self_clearance_of_two_balls(tmp_path):
+    from rnnctl.robot.pairs import default_pairs
+
+    robot = _three_links(tmp_path, '<sphere radius="0.1"/>', '<sphere radius="0.05"/>')
+    pairs = default_pairs(robot, cache=False)
+    assert pairs.checked == (("link1", "link3"),)
+    grader = SelfClearance(robot, pairs)
+    for j2, j3 in [(0.0, 0.0), (0.0, -0.2), (0.0, -0.26), (0.5, -0.28), (1.0, -0.3)]:
+        centre = (0.3 + j3) * np.array([np.cos(j2), np.sin(j2), 0.0])  # link3's ball, link1's at 0
+        c = grader.distance(np.array([0.2, j2, j3]))  # j1 slides both: no change
+        assert c.distance == pytest.approx(np.linalg.norm(centre) - 0.15, abs=1e-9)
+        assert c.links == ("link1", "link3") and c.exact
+    assert grader.distance(np.array([0.0, 0.0, -0.26])).distance < 0  # balls overlap by 0.11 m
+    assert grader.link_distances(np.zeros(3)) == {("link1", "link3"): pytest.approx(0.15, abs=1e-9)}
+
+
+def test_self_clearance_of_meshes_signed_and_concave(tmp_path):
+    """Cube meshes: the depth is signed (hulls); a concave mesh around a cube is measured on the mesh."""
+    first = f'<mesh filename="{_obj(tmp_path / "a.obj", [((0, 0, 0), 0.05)])}"/>'
+    last = f'<mesh filename="{_obj(tmp_path / "b.obj", [((0, 0, 0), 0.05)])}"/>'
+    robot = _three_links(tmp_path, first, last)
+    grader = SelfClearance(robot)
+    for j3, expected, exact in [(-0.17, 0.03, True), (-0.22, -0.02, False), (-0.2, 0.0, None)]:
+        c = grader.distance(np.array([0.0, 0.0, j3]))  # cube faces 0.2 + j3 apart (0.3 - 0.1)
+        assert c.distance == pytest.approx(expected, abs=1e-6) and exact in (None, c.exact), j3
+    # link1 = two cubes at y = +-0.2 m (one concave mesh) around link3's cube: its hull holds it.
+    (tmp_path / "three.urdf").unlink()
+    first = (
+        f'<mesh filename="{_obj(tmp_path / "c.obj", [((0.15, 0.2, 0), 0.05), ((0.15, -0.2, 0), 0.05)])}"/>'
+    )
+    robot = _three_links(tmp_path, first, last)
+    grader = SelfClearance(robot)
+    c = grader.distance(np.array([0.0, 0.0, -0.15]))  # link3's cube at x = 0.15, between the two
+    assert c.distance == pytest.approx(0.2 - 0.05 - 0.05, abs=1e-6) and c.exact
+    # Turned into the cube at y = +0.2: the depth is that of link1's whole hull, never less than the cube's.
+    q = np.array([0.0, 0.9, -0.15])
+    c = grader.distance(q)
+    whole, own = _world_vertices(robot, q, 0), _world_vertices(robot, q, 2)
+    cube = whole[whole[:, 1] > 0.1]  # the cube at y = +0.2 (the arm's turn keeps it there)
+    assert c.distance < 0 and not c.exact
+    assert -c.distance == pytest.approx(_hull_depth(whole, own), abs=1e-6)
+    assert -c.distance >= _hull_depth(cube, own) - 1e-9
+
+
+def _world_vertices(robot, q, i: int) -> np.ndarray:
+    """Mesh vertices of collision object ``i`` in the world at ``q``, shape (V, 3)."""
+    gm = robot.collision_model
+    data, gdata = robot.model.createData(), pin.GeometryData(gm)
+    pin.updateGeometryPlacements(robot.model, data, gm, gdata, q)
+    M = gdata.oMg[i]
+    return np.array(gm.geometryObjects[i].geometry.vertices()) @ M.rotation.T + M.translation
+
+
+def _hull_depth(a: np.ndarray, b: np.ndarray) -> float:
+    """Penetration depth of the convex hulls of two point sets: min over directions n of
+    max a·n − min b·n (the support function of their Minkowski difference), sampled and refined."""
+    from scipy.optimize import minimize
+    from scipy.spatial import ConvexHull
+
+    a, b = a[ConvexHull(a).vertices], b[ConvexHull(b).vertices]  # the same support functions, fewer points
+
+    def overlap(n):
+        n = n / np.linalg.norm(n)
+        return (a @ n).max() - (b @ n).min()
+
+    rng = np.random.default_rng(0)
+    n = rng.normal(size=(20000, 3))
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    h = (a @ n.T).max(0) - (b @ n.T).min(0)
+    best = min(
+        (
+            minimize(overlap, n[k], method="Nelder-Mead", options={"xatol": 1e-10, "fatol": 1e-12})
+            for k in np.argsort(h)[:5]
+        ),
+        key=lambda r: r.fun,
+    )
+    return best.fun
+
+
+def test_self_clearance_on_real_meshes():
+    """xArm 7 folded (link6 into link1): the depth equals the hulls' from the raw mesh vertices."""
+    robot = load_robot("xarm7", critical_points=[{"name": "p", "frame": "link_eef"}])  # points: not needed
+    grader = SelfClearance(robot)
+    q = np.array([-0.13343, -1.060104, -0.594951, -0.183888, -1.080701, -1.220783, 0.0])
+    c = grader.distance(q)
+    assert c.links == ("link1", "link6") and not c.exact
+    names = [go.name for go in robot.collision_model.geometryObjects]
+    a, b = (_world_vertices(robot, q, names.index(g)) for g in c.geometries)
+    assert -c.distance == pytest.approx(_hull_depth(a, b), abs=1e-6)  # 19.1 mm
+    # The meshes themselves intersect (coal on the triangles), and every other pair is farther.
+    gm = robot.collision_model
+    data, gdata = robot.model.createData(), pin.GeometryData(gm)
+    pin.updateGeometryPlacements(robot.model, data, gm, gdata, q)
+    i, j = (names.index(g) for g in c.geometries)
+    hit = coal.collide(
+        gm.geometryObjects[i].geometry,
+        gdata.oMg[i],
+        gm.geometryObjects[j].geometry,
+        gdata.oMg[j],
+        coal.CollisionRequest(),
+        coal.CollisionResult(),
+    )
+    assert hit
+    others = grader.link_distances(q)
+    assert min(others.values()) == pytest.approx(c.distance, abs=1e-9)
+
+
+def test_self_clearance_apart_is_coal_mesh_distance():
+    """At the Panda's ready posture: the smallest mesh-to-mesh distance over the allowed pairs."""
+    from rnnctl.robot.pairs import default_pairs, link_tree
+
+    robot = load_robot("panda")
+    pairs = default_pairs(robot, cache=False)
+    grader = SelfClearance(robot, pairs)
+    gm = robot.collision_model
+    links = link_tree(robot.model, gm).geometry_links
+    data, gdata = robot.model.createData(), pin.GeometryData(gm)
+    pin.updateGeometryPlacements(robot.model, data, gm, gdata, robot.home)
+    best = np.inf
+    for i in range(gm.ngeoms):
+        for j in range(i + 1, gm.ngeoms):
+            if links[i] != links[j] and pairs.allowed(links[i], links[j]):
+                g, h = gm.geometryObjects[i].geometry, gm.geometryObjects[j].geometry
+                best = min(
+                    best,
+                    coal.distance(
+                        g, gdata.oMg[i], h, gdata.oMg[j], coal.DistanceRequest(), coal.DistanceResult()
+                    ),
+                )
+    c = grader.distance(robot.home)
+    assert c.distance == pytest.approx(best, abs=1e-6) and c.distance > 0.1 and c.exact
+    with pytest.raises(RobotModelError, match="no collision geometry"):
+        SelfClearance(load_robot("planar4"))

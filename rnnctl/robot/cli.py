@@ -1,4 +1,4 @@
-"""``rnnctl robots`` (what can be loaded) and ``rnnctl robot NAME`` (one robot, its points).
+"""``rnnctl robots`` (what can be loaded) and ``rnnctl robot NAME`` (one robot, its points, its pairs).
 
 Hooked into :mod:`rnnctl.cli` by :func:`add_parsers`; errors are ``RnnctlError`` and become
 the CLI's one line with exit code 2 there.
@@ -81,12 +81,16 @@ def cmd_robot(args) -> int:
             "Geometry fixed to the base (parent joint 0) is not covered: it never moves."
         )
         sys.stdout.write(points_toml(robot.critical_points, header))
+    if args.pairs:
+        from rnnctl.robot.pairs import default_pairs, describe
+
+        print("\n".join(describe(default_pairs(robot))), flush=True)
     if args.figure:
         from rnnctl.robot.figure import draw_points
 
         path = draw_points(robot, args.figure)
         print(f"figure in {path}", file=sys.stderr if args.points else sys.stdout)
-    if not (args.points or args.figure):
+    if not (args.points or args.figure or args.pairs):
         print(f"{robot.name}: nq = {robot.nq}, nv = {robot.n}, task frame {robot.task_frame}")
         print(f"  {robot.a} critical points")
         print(f"  joints: {', '.join(robot.joint_names)}")
@@ -103,10 +107,15 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
         "robots", help="list the robots load_robot knows (shipped and example-robot-data)"
     )
     p.set_defaults(func=cmd_robots)
-    p = subparsers.add_parser("robot", help="one robot: summary, --points (TOML), --figure FILE")
+    p = subparsers.add_parser("robot", help="one robot: summary, --points (TOML), --pairs, --figure FILE")
     p.add_argument("name", metavar="NAME_OR_FILE", help="robot name, or path of a robot .toml or .urdf")
     p.add_argument(
         "--points", action="store_true", help="print the critical points as [[critical_points]] TOML"
+    )
+    p.add_argument(
+        "--pairs",
+        action="store_true",
+        help="list the link pairs checked for self-collision and the disabled ones with the reason",
     )
     p.add_argument("--figure", metavar="FILE", help="draw the points over the collision geometry (PNG)")
     p.add_argument(
