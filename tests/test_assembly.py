@@ -39,6 +39,8 @@ def test_compiled_assembly_equals_reference(name):
         got, ref = problem.build(q, t).problem, qp11(problem, q, t)
         for key in ("P", "q", "A", "b", "G", "h", "lb", "ub"):
             a, b = getattr(got, key), getattr(ref, key)
+            if a is None and b is None:  # no obstacle rows (the self-* scenes have no obstacles)
+                continue
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, np.abs(b).max()), err_msg=key)
 
 

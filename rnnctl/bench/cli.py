@@ -27,7 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--scenarios",
         nargs="+",
         metavar="NAME",
-        help="scenario names or files (default: the paper's, every shipped one but the arm-* set)",
+        help="scenario names or files (default: the paper's, all shipped but the arm-* and self-* sets)",
     )
     add(
         "--solvers",
@@ -74,10 +74,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def default_scenarios() -> tuple[str, ...]:
     """The paper's scenarios (planar, iiwa, panda): every shipped one but the ``arm-*`` set,
-    which ``make check-robots`` runs in closed loop."""
+    which ``make check-robots`` runs in closed loop, and the ``self-*`` self-penetration scenes."""
     from rnnctl.scenario import shipped_scenarios
 
-    return tuple(name for name in shipped_scenarios() if not name.startswith("arm-"))
+    return tuple(name for name in shipped_scenarios() if not name.startswith(("arm-", "self-")))
 
 
 def config_of(args: argparse.Namespace) -> BenchConfig:
