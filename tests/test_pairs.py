@@ -11,10 +11,10 @@ import pytest
 from rnnctl.cli import main
 from rnnctl.exceptions import InvalidInput, PairsFileError, UnknownLink
 from rnnctl.robot import pairs as P
-from rnnctl.robot.pairs import cache
 from rnnctl.robot.catalog import ARMS
 from rnnctl.robot.distance import SelfClearance
 from rnnctl.robot.loading import load_robot
+from rnnctl.robot.pairs import cache
 
 
 @functools.cache
