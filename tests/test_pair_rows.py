@@ -250,6 +250,7 @@ def test_the_log_of_a_10_s_run_stays_small_whatever_the_pair_count(tmp_path):
     }
     sc = parse_scenario(data, "clutter.toml")
     result = simulate(sc, "rnn", geometry=False)
-    assert result.controller.problem.pair_keys > 1000 and len(sc.obstacles) == 31
+    n_points = len(result.controller.problem.robot.radii)
+    assert len(sc.obstacles) == 31 and result.controller.problem.pair_keys > 31 * n_points
     write_run_files(result, tmp_path, figures=False)
     assert (tmp_path / TRAJECTORY_FILE).stat().st_size < 10e6

@@ -131,7 +131,8 @@ class Robot:
             self._add_point_frame(f"rnnctl_cp_{cp.name}", cp.frame, cp.offset, f"critical point {cp.name!r}")
             for cp in self.critical_points
         ]
-        self.point_links = tuple(self._link_of(fid) for fid in self.point_frame_ids)
+        self._point_links = tuple(link_of_frame(self.model, fid) for fid in self.point_frame_ids)
+        self._pairs = None
         self.data = self.model.createData()
         self.radii = np.array([cp.radius for cp in self.critical_points], dtype=float)
         self.layout = FrameLayout(self.model, [self.task_frame_id, *self.point_frame_ids])
@@ -179,26 +180,17 @@ class Robot:
             pin.Frame(new_name, parent.parentJoint, fid, placement, pin.FrameType.OP_FRAME)
         )
 
-    def _link_of(self, fid: int) -> str:
-        """The URDF link of a frame: the first BODY frame at or above it (the joint's name if none)."""
-        frames = self.model.frames
-        seen = set()
-        while fid not in seen:
-            seen.add(fid)
-            frame = frames[fid]
-            if frame.type == pin.FrameType.BODY:
-                return frame.name
-            if frame.parentFrame == fid:
-                break
-            fid = frame.parentFrame
-        return self.model.names[frames[fid].parentJoint]
-
     def collision_pairs(self):
-        """The link pairs self-collision rows check (``allowed(link_a, link_b)``), or None when
-        the robot has no collision geometry to take them from."""
-        if self.collision_model is None:
+        """The link pairs self-collision rows check by default
+        (:func:`rnnctl.robot.pairs.default_pairs`, computed once), or None when the robot has no
+        collision geometry."""
+        if self.collision_model is None or self.collision_model.ngeoms == 0:
             return None
-        return _AllLinkPairs()
+        if self._pairs is None:
+            from rnnctl.robot.pairs import default_pairs
+
+            self._pairs = default_pairs(self)
+        return self._pairs
 
     @property
     def point_links(self) -> tuple[str, ...]:
@@ -207,7 +199,7 @@ class Robot:
         See :func:`link_of_frame`. Self-collision pairs (:mod:`rnnctl.robot.pairs`) are
         decided on these names.
         """
-        return tuple(link_of_frame(self.model, fid) for fid in self.point_frame_ids)
+        return self._point_links
 
     @property
     def visual_model(self) -> pin.GeometryModel | None:
@@ -336,13 +328,6 @@ class Robot:
         pin.updateFramePlacements(self.model, self.data)
         joints = np.array([self.data.oMi[i].translation for i in range(1, self.model.njoints)])
         return joints, self.data.oMf[self.task_frame_id].translation.copy()
-
-
-class _AllLinkPairs:
-    """Every link pair (adjacent joints are left out by :mod:`rnnctl.qp.bodies`)."""
-
-    def allowed(self, link_a: str, link_b: str) -> bool:
-        return link_a != link_b
 
 
 def _float_vector(values, name: str) -> np.ndarray:
