@@ -1,4 +1,4 @@
-"""Up-front limits of a run's RNN work: substeps per tick and ticks × substeps per run.
+"""Up-front limits of a run: the control period, RNN substeps per tick and ticks × substeps.
 
 A run that cannot finish in reasonable time is refused before it starts, with the
 estimate and the limit in the message, instead of running for ever (``substeps = 1e9``
@@ -9,7 +9,13 @@ tighter one, so the per-run cap here applies to files that raise ``substeps``.
 
 from __future__ import annotations
 
-from rnnctl.exceptions import RunTooLarge
+import math
+import numbers
+
+from rnnctl.exceptions import InvalidInput, RunTooLarge
+
+#: Accepted control periods Δt [s]; the discrete-time safety of the rows is shown for 1e-4 … 1e-2.
+CONTROL_DT_RANGE = (1e-5, 1.0)
 
 #: Most RNN substeps (implicit steps or Euler substeps) in one control tick.
 MAX_SUBSTEPS = 10_000
@@ -18,6 +24,23 @@ MAX_SUBSTEPS = 10_000
 MAX_RUN_SUBSTEPS = 100_000_000
 #: :func:`tick_count` of a run longer than this many ticks (or of an overflowing ratio).
 MANY_TICKS = 10**18
+
+
+def check_control_dt(value) -> float:
+    """The control period Δt [s] as a float, or :class:`InvalidInput` outside :data:`CONTROL_DT_RANGE`.
+
+    The one rule for Δt wherever it enters: a scenario file (the reader names the file and
+    the key), :class:`~rnnctl.controller.Controller` and the RNN's own period.
+    """
+    lo, hi = CONTROL_DT_RANGE
+    ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and type(value).__name__ != "bool_"
+    try:
+        ok = ok and math.isfinite(value) and lo <= value <= hi
+    except OverflowError:  # an integer too large for a float
+        ok = False
+    if not ok:
+        raise InvalidInput(f"control_dt must be a number of seconds in [{lo:g}, {hi:g}], got {value!r}")
+    return float(value)
 
 
 def tick_count(duration: float, control_dt: float) -> int:

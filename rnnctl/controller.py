@@ -21,6 +21,7 @@ import pinocchio as pin
 import qpsolvers
 from numba import njit
 
+from rnnctl.budget import CONTROL_DT_RANGE, check_control_dt
 from rnnctl.exceptions import InvalidInput
 from rnnctl.qp.assembly import OK, Assembly, check_status
 from rnnctl.qp.buffers import P_CLIP, P_EQRES, P_STEPS
@@ -28,8 +29,8 @@ from rnnctl.qp.problem import ControlProblem, TickQP
 from rnnctl.solvers import RNN, Solver, SolverSpec, make_solver
 from rnnctl.tick import RNNTick, rnn_tick
 
-#: Accepted control periods [s]; the discrete-time safety of the rows is shown for 1e-4 … 1e-2.
-DT_RANGE = (1e-5, 1.0)
+#: Accepted control periods [s] (:data:`rnnctl.budget.CONTROL_DT_RANGE`, the one rule).
+DT_RANGE = CONTROL_DT_RANGE
 #: A command moved by more than this [rad/s] by the final clip counts as clipped.
 CLIP_TOLERANCE = 1e-9
 
@@ -109,7 +110,9 @@ class Controller:
         problem: The QP builder (robot, obstacles, target, parameters).
         solver: A :class:`~rnnctl.solvers.Solver`, a :class:`~rnnctl.solvers.SolverSpec`
             or a name for :func:`~rnnctl.solvers.make_solver` (default ``"rnn"``).
-        control_dt: Control period Δt in [s].
+        control_dt: Control period Δt in [s] (:func:`rnnctl.budget.check_control_dt`). The
+            controller owns it: the assembly, the RNN's tick and every method read it from
+            here (:attr:`control_dt`), never from a copy of their own.
 
     Raises:
         InvalidInput: A bad problem, solver or period.
@@ -120,19 +123,15 @@ class Controller:
     ):
         if not isinstance(problem, ControlProblem):
             raise InvalidInput(f"problem must be a ControlProblem, got {type(problem).__name__}")
-        if isinstance(control_dt, (bool, np.bool_)) or not isinstance(control_dt, (int, float, np.number)):
-            raise InvalidInput(f"control_dt must be a number of seconds, got {control_dt!r}")
-        if not (np.isfinite(control_dt) and DT_RANGE[0] <= control_dt <= DT_RANGE[1]):
-            raise InvalidInput(f"control_dt must be in [{DT_RANGE[0]}, {DT_RANGE[1]}] s, got {control_dt!r}")
+        control_dt = check_control_dt(control_dt)
         self.problem = problem
         self.robot = problem.robot
-        self.control_dt = float(control_dt)
         if isinstance(solver, (str, SolverSpec)):
-            solver = make_solver(solver, self.control_dt)
+            solver = make_solver(solver, control_dt)
         if not isinstance(solver, Solver):
             raise InvalidInput(f"solver must be a name, a SolverSpec or a Solver, got {solver!r}")
         self.solver = solver
-        self.assembly = Assembly(problem, self.control_dt)
+        self.assembly = Assembly(problem, control_dt)
         self._rnn = RNNTick(self.assembly, solver) if isinstance(solver, RNN) else None
         self._infeasibility_tolerance = solver.settings.infeasibility_tolerance if self._rnn else 0.0
         # An RNN's TickInfo reads its steps and equality residual from the assembly's params.
@@ -146,6 +145,11 @@ class Controller:
         # Where the views of Pinocchio's data are zero-copy, the binding call is all it takes.
         self._cjj = pin.computeJointJacobians if self.robot.views.zero_copy else _compute(self.robot)
         self._fast = self._fast_path()
+
+    @property
+    def control_dt(self) -> float:
+        """The control period Δt [s]: the one stored value (held by the controller's assembly)."""
+        return self.assembly.control_dt
 
     def reset(self) -> None:
         """Forget the solver's state (the RNN's network state, warm starts) and the time."""

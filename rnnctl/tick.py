@@ -116,14 +116,17 @@ def rnn_tick_batch(q, t, J, oMi, ib, fb, target, prims, lam, out, status):
 
 
 def configure(asm, solver) -> None:
-    """Write the RNN's settings into the assembly's header and ``params``."""
+    """Write the RNN's settings into the assembly's header and ``params``.
+
+    The period is the controller's (``asm.control_dt``), not the RNN object's own.
+    """
     s, p = solver.settings, asm.params
     p[P_MU1], p[P_MU2], p[P_TOL] = s.tracking_leak, s.safety_leak, s.tolerance
-    p[P_REG] = solver.regularisation
+    p[P_REG] = solver.regularisation_at(asm.control_dt)
     p[P_EXACT_STEPS] = s.exact_steps
     p[P_EXACT_TOL] = max(s.tolerance, s.exact_tolerance)
     p[P_SWITCH] = s.infeasibility_tolerance
-    p[P_RATIO] = solver.control_dt / s.substeps / s.epsilon
+    p[P_RATIO] = solver.euler_ratio(asm.control_dt)
     asm.ib[H_VARIANT] = V_PAPER if s.variant == "paper" else V_NEWTON
     asm.ib[H_STEPS] = s.substeps
 

@@ -43,7 +43,11 @@ class UnknownMethod(RnnctlError):
         super().__init__(f"unknown method {name!r}; expected one of {', '.join(METHODS)}")
 
 
-def _solver(factory) -> Callable[[ControlProblem, float], Controller]:
+def _solver(factory, timed: bool = True) -> Callable[[ControlProblem, float], Controller]:
+    """The builder of a method's controller; ``timed`` methods (QP solvers) get the period
+    too, which sizes their per-tick budget."""
+    if timed:
+        return lambda problem, dt: Controller(problem, factory(control_dt=dt), dt)
     return lambda problem, dt: Controller(problem, factory(), dt)
 
 
@@ -53,8 +57,8 @@ METHODS: dict[str, Callable[[ControlProblem, float], Controller]] = {
     "rnn-paper": lambda problem, dt: Controller(problem, SolverSpec("rnn-paper"), dt),
     "daqp": _solver(ExactQP),
     "zhang-wang": _solver(ZhangWang),
-    "apf": _solver(PotentialField),
-    "null-space": _solver(NullSpace),
+    "apf": _solver(PotentialField, timed=False),
+    "null-space": _solver(NullSpace, timed=False),
     "damper": _solver(VelocityDamper),
     "pink": lambda problem, dt: PinkController(problem, PinkPeer(), dt),
 }

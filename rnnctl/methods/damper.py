@@ -34,6 +34,7 @@ class VelocityDamper(ExactQP):
     Args:
         gain: ξ in [m/s] (default :data:`DAMPER_GAIN`).
         influence_width: d_i − d_s in [m] (default :data:`INFLUENCE_WIDTH`).
+        feasibility_tolerance, control_dt: As :class:`~rnnctl.methods.exact.ExactQP`.
     """
 
     name = "damper"
@@ -43,11 +44,12 @@ class VelocityDamper(ExactQP):
         gain: float = DAMPER_GAIN,
         influence_width: float = INFLUENCE_WIDTH,
         feasibility_tolerance: float = 1e-6,
+        control_dt: float = 1e-3,
     ):
         for what, value in (("gain", gain), ("influence_width", influence_width)):
             if not (np.isfinite(value) and value > 0):
                 raise InvalidInput(f"damper {what} must be a positive number, got {value!r}")
-        super().__init__(feasibility_tolerance)
+        super().__init__(feasibility_tolerance, control_dt=control_dt)
         self.gain, self.influence_width = float(gain), float(influence_width)
 
     def describe(self) -> dict:

@@ -30,14 +30,17 @@ class ExactQP(DAQPSolver):
     Args:
         feasibility_tolerance: A hard solution whose primal residual exceeds this counts
             as infeasible (default 1e-6, as :class:`rnnctl.solvers.QPSolver`).
-        time_limit: CPU-time budget of a tick [s] (default that of 1 ms periods, as the
-            ``daqp`` solver).
+        time_limit: CPU-time budget of a tick [s] (default: the ``daqp`` solver's for the
+            period ``control_dt``).
+        control_dt: The control period [s] the controller will run at (sizes the budget).
     """
 
     name = "daqp"
 
-    def __init__(self, feasibility_tolerance: float = 1e-6, time_limit: float | None = None):
-        budget = self.default_budget(1e-3) if time_limit is None else time_limit
+    def __init__(
+        self, feasibility_tolerance: float = 1e-6, time_limit: float | None = None, control_dt: float = 1e-3
+    ):
+        budget = self.default_budget(control_dt) if time_limit is None else time_limit
         super().__init__("high", feasibility_tolerance, budget)
 
     def obstacle_bounds(self, assembly) -> None:

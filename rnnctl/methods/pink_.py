@@ -94,7 +94,7 @@ class PinkPeer(Solver):
             "qp_solver": self.qp_solver,
         }
 
-    def bind(self, problem, control_dt: float) -> None:
+    def bind(self, problem) -> None:
         """Build pink's model (obstacle frames), barriers and task for ``problem``."""
         import pink
 
@@ -110,7 +110,7 @@ class PinkPeer(Solver):
                     f"pink 4.4 cannot express obstacle {k} ({type(ob).__name__}): its barriers measure "
                     "distances between frame origins (points and spheres only)"
                 )
-        self.problem, self.dt = problem, float(control_dt)
+        self.problem = problem
         self.model = robot.model.copy()
         self.obstacle_frames = [
             self.model.addFrame(
@@ -121,7 +121,6 @@ class PinkPeer(Solver):
         self.data = self.model.createData()
         self.axes = list(robot.task_axes) if problem.space_dim != 3 else [0, 1, 2]
         self.task = pink.FrameTask("rnnctl_task", position_cost=1.0, orientation_cost=0.0)
-        self.task.gain = problem.parameters.gain * self.dt
         self.barriers = [
             pink.barriers.BodySphericalBarrier(
                 (f"rnnctl_cp_{cp.name}", f"rnnctl_obstacle_{j}"),
@@ -159,6 +158,8 @@ class PinkPeer(Solver):
         goal[self.axes] = assembly.task[0, :m]
         rotation = config.get_transform_frame_to_world("rnnctl_task").rotation
         self.task.set_target(pin.SE3(rotation, goal))
+        dt = assembly.control_dt  # the controller's period
+        self.task.gain = self.problem.parameters.gain * dt
         for barrier in self.barriers:  # obstacles move while q may not: drop pink's q-keyed cache
             barrier._Barrier__q_cache = None
         if self._solution is None:
@@ -168,7 +169,7 @@ class PinkPeer(Solver):
             sol.x = pink.solve_ik(
                 config,
                 [self.task],
-                self.dt,
+                dt,
                 solver=self.qp_solver,
                 damping=self.damping,
                 barriers=self.barriers,
@@ -203,7 +204,7 @@ class PinkController(Controller):
 
     def __init__(self, problem, solver: PinkPeer | None = None, control_dt: float = 1e-3):
         solver = solver or PinkPeer()
-        solver.bind(problem, control_dt)
+        solver.bind(problem)
         super().__init__(problem, solver, control_dt)
 
     def step(self, q: np.ndarray, t: float) -> np.ndarray:

@@ -34,14 +34,15 @@ class ZhangWang(ExactQP):
 
     Args:
         gain: k in [1/s] (default :data:`ESCAPE_GAIN`).
+        feasibility_tolerance, control_dt: As :class:`~rnnctl.methods.exact.ExactQP`.
     """
 
     name = "zhang-wang"
 
-    def __init__(self, gain: float = ESCAPE_GAIN, feasibility_tolerance: float = 1e-6):
+    def __init__(self, gain: float = ESCAPE_GAIN, feasibility_tolerance: float = 1e-6, control_dt: float = 1e-3):
         if not (np.isfinite(gain) and gain > 0):
             raise InvalidInput(f"zhang-wang gain must be a positive number [1/s], got {gain!r}")
-        super().__init__(feasibility_tolerance)
+        super().__init__(feasibility_tolerance, control_dt=control_dt)
         self.gain = float(gain)
 
     def describe(self) -> dict:

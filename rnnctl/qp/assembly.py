@@ -196,7 +196,8 @@ class Assembly:
         self.cost[:] = problem.cost
         p = self.params
         p[P_GAIN], p[P_ALPHA], p[P_SAFETY] = par.gain, par.joint_limit_gain, par.safety_distance
-        p[P_DT] = float(control_dt) if par.discrete_time else 0.0
+        self.control_dt = float(control_dt)  # the controller's period; P_DT is its compiled mirror
+        p[P_DT] = self.control_dt if par.discrete_time else 0.0
         p[P_KGAIN], p[P_KSLOPE] = par.class_k.gain, par.class_k.slope
         p[P_POSTURE_GAIN] = 0.0 if posture is None else posture.gain
         self.custom_class_k = par.class_k if par.class_k.code == CUSTOM else None

@@ -43,6 +43,7 @@ import numpy as np
 import qpsolvers
 import scipy.sparse as spa
 
+from rnnctl.budget import check_control_dt
 from rnnctl.exceptions import InvalidInput, SolverError
 from rnnctl.solvers import rnn_kernels as kernels
 from rnnctl.solvers.base import Solver
@@ -175,17 +176,19 @@ class RNN(Solver):
 
     Args:
         settings: Variant and discretisation; :class:`RNNSettings` defaults if omitted.
-        control_dt: Control period Δt in [s]; one call of :meth:`step` advances Δt.
+        control_dt: Period Δt in [s] of a call of :meth:`step` (and the scale of
+            :meth:`solve`'s steps) when the network runs on its own. Inside a
+            :class:`~rnnctl.controller.Controller` the controller's period is used instead
+            (its tick reads :meth:`regularisation_at` and :meth:`euler_ratio` of it).
     """
 
     name = "rnn"
 
     def __init__(self, settings: RNNSettings | None = None, control_dt: float = 1e-3):
-        if not (np.isfinite(control_dt) and control_dt > 0):
-            raise InvalidInput(f"control_dt must be positive [s], got {control_dt!r}")
+        control_dt = check_control_dt(control_dt)
         self.settings = settings or RNNSettings()
         self.name = "rnn" if self.settings.variant == "newton" else f"rnn-{self.settings.variant}"
-        self.control_dt = float(control_dt)
+        self.control_dt = control_dt
         self.reset()
 
     def reset(self) -> None:
@@ -213,13 +216,18 @@ class RNN(Solver):
 
     @property
     def regularisation(self) -> float:
-        """ε/h of the implicit step (0 in the Newton limit)."""
-        return self._regularisation
+        """ε/h of the implicit step at this network's own period (0 in the Newton limit)."""
+        return self.regularisation_at(self.control_dt)
 
-    @property
-    def _regularisation(self) -> float:
+    def regularisation_at(self, control_dt: float) -> float:
+        """ε/h of the implicit step, h = Δt / substeps, for the period ``control_dt`` [s]."""
         s = self.settings
-        return s.implicit_scale * s.epsilon / (self.control_dt / s.substeps)
+        return s.implicit_scale * s.epsilon / (control_dt / s.substeps)
+
+    def euler_ratio(self, control_dt: float) -> float:
+        """h/ε of the paper's explicit Euler substeps, h = Δt / substeps, for ``control_dt`` [s]."""
+        s = self.settings
+        return control_dt / s.substeps / s.epsilon
 
     def step(self, problem: qpsolvers.Problem) -> qpsolvers.Solution:
         """Advance the network by one control period on this tick's QP (tracking mode).
@@ -241,7 +249,7 @@ class RNN(Solver):
         m, n = A.shape
         self._ensure_state(n, m, G.shape[0])
         if s.variant == "paper":
-            ratio = self.control_dt / s.substeps / s.epsilon
+            ratio = self.euler_ratio(self.control_dt)
             kernels.euler_steps(A, b, G, h, w, c, lb, ub, self.qd, self.lam1, self.lam2, s.substeps, ratio)
             sol = self._solution(problem, A, b, G, lb, ub, self.qd.copy(), s.substeps, np.nan)
             sol.extras["phase"] = "paper"
@@ -249,7 +257,7 @@ class RNN(Solver):
         steps, res, phase = kernels.rnn_tick(
             A, b, G, h, w, c, lb, ub, self.lam, self.qd, s.tracking_leak, s.safety_leak, s.substeps,
             s.exact_steps, s.tolerance, max(s.tolerance, s.exact_tolerance), s.infeasibility_tolerance,
-            self._regularisation,
+            self.regularisation,
         )  # fmt: skip
         sol = self._solution(problem, A, b, G, lb, ub, self.qd.copy(), steps, res)
         sol.extras["phase"] = "exact" if phase == kernels.EXACT else "leaky"
@@ -281,7 +289,7 @@ class RNN(Solver):
             self.reset()
         self._ensure_state(n, m, G.shape[0])
         if s.variant == "paper":
-            ratio = self.control_dt / s.substeps / s.epsilon
+            ratio = self.euler_ratio(self.control_dt)
             steps, res = 0, np.inf
             while steps < max_steps and not res <= tolerance:
                 kernels.euler_steps(
@@ -293,7 +301,7 @@ class RNN(Solver):
         else:
             C, d, mu = kernels.stack_constraints(A, b, G, h, 0.0, 0.0)
             v, steps, res = kernels.newton_steps(
-                C, d, mu, w, c, self.lam, lb, ub, m, max_steps, tolerance, self._regularisation
+                C, d, mu, w, c, self.lam, lb, ub, m, max_steps, tolerance, self.regularisation
             )
             self.qd[:] = v
             sol = self._solution(problem, A, b, G, lb, ub, v, steps, res)
