@@ -1,7 +1,8 @@
 """Atomic outputs: a file or a folder of rnnctl appears complete, or not at all.
 
 Every writer goes through here: run folders (``rnnctl simulate``, ``python -m rnnctl.demo``),
-the demo's summary files, and the benchmark's CSV and report.
+the demo's summary files, the benchmark's CSV and report, the sweep's Parquet chunks and
+exported scenes, scenario files, the browser replay and the animations.
 
 - A **folder** (:class:`StagedFolder`) is written into a fresh temporary folder beside its
   target, ``.NAME.rnnctl-tmp-<pid>-<token>``, and swapped in by two renames on the same
@@ -9,8 +10,9 @@ the demo's summary files, and the benchmark's CSV and report.
   the new one takes its name, and only then is the trash removed. The previous folder is
   therefore intact until the new one is in place, and a run never mixes with an earlier
   run's files.
-- A **file** (:func:`atomic_file`, :func:`atomic_write`) is written into a temporary file
-  beside it and moved over it by one ``os.replace``.
+- A **file** (:func:`atomic_file`, :func:`atomic_write`; :func:`atomic_path` for a writer
+  that wants a file name, such as ffmpeg) is written into a temporary file beside it and
+  moved over it by one ``os.replace``.
 
 Temporary and trash entries left by writers that died (their pid is no longer alive, or
 they are older than :data:`STALE_AFTER_S`) are removed by the next write into the same
@@ -38,7 +40,7 @@ from rnnctl.exceptions import OutputError
 #: Side entries older than this are stale even if their pid is alive (pids are reused).
 STALE_AFTER_S = 12 * 3600.0
 
-_SIDE = re.compile(r"^\.(?P<name>.+)\.rnnctl-(?P<kind>tmp|trash)-(?P<pid>\d+)-[0-9a-f]{8}$")
+_SIDE = re.compile(r"^\.(?P<name>.+)\.rnnctl-(?P<kind>tmp|trash)-(?P<pid>\d+)-[0-9a-f]{8}(\.[A-Za-z0-9]+)?$")
 
 
 def _side_name(name: str, kind: str) -> str:
@@ -320,6 +322,38 @@ def atomic_file(path: str | Path, mode: str = "w", **open_kwargs) -> Iterator[IO
         with f:
             yield f
             f.flush()
+            os.fsync(f.fileno())
+        with deferred_sigint():
+            os.replace(tmp, target)
+    except OSError as exc:
+        _remove(tmp)
+        raise OutputError(shown, f"cannot write the file: {exc}") from None
+    except BaseException:
+        _remove(tmp)
+        raise
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """A temporary file name beside ``path`` (same suffix, so that a writer picks the format
+    from it); on success the file written there replaces ``path`` in one step.
+
+    For writers that open the file themselves (matplotlib's movie writers, ffmpeg). On any
+    exception the temporary file is removed and ``path`` is left as it was.
+
+    Raises:
+        OutputError: The folder cannot be created or written, or the replace failed.
+    """
+    shown = os.fspath(path)
+    target = _resolve(path)
+    _make_parent(target, shown)
+    clean_stale(target.parent)
+    tmp = target.parent / (_side_name(target.name, "tmp") + target.suffix)
+    try:
+        yield tmp
+        if not tmp.is_file():
+            raise OutputError(shown, "the writer wrote nothing")
+        with open(tmp, "rb") as f:
             os.fsync(f.fileno())
         with deferred_sigint():
             os.replace(tmp, target)

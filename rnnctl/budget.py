@@ -16,6 +16,8 @@ from rnnctl.exceptions import InvalidInput, RunTooLarge
 
 #: Accepted control periods Δt [s]; the discrete-time safety of the rows is shown for 1e-4 … 1e-2.
 CONTROL_DT_RANGE = (1e-5, 1.0)
+#: The control period where none is given [s] (a scenario file, a Controller, an RNN): 1 kHz.
+DEFAULT_CONTROL_DT = 1e-3
 
 #: Most RNN substeps (implicit steps or Euler substeps) in one control tick.
 MAX_SUBSTEPS = 10_000

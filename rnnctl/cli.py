@@ -150,7 +150,7 @@ def _cmd_list(args) -> int:
 def _cmd_simulate(args) -> int:
     from rnnctl.scenario import load_scenario
     from rnnctl.sim import simulate
-    from rnnctl.sim.output import open_run_folder, write_run_files
+    from rnnctl.sim.run_folder import open_run_folder, write_run_files
 
     scenario = load_scenario(args.scenario)
     scenario = scenario.with_overrides(duration=args.duration, avoidance=False if args.no_avoidance else None)
@@ -163,7 +163,10 @@ def _cmd_simulate(args) -> int:
     bar = progress_bar(scenario.name, quiet=args.quiet)
     try:
         result = simulate(scenario, args.solver, settings=args.settings, progress=bar)
-        write_run_files(result, stage.path, figures=not args.no_figures)
+        figures = None
+        if not args.no_figures:
+            from rnnctl.viz.figures import write_figures as figures
+        write_run_files(result, stage.path, figures)
         extras = viz_cli.write_extras(args, result, stage.path, announce=False)
         stage.commit()
     finally:

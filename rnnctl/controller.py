@@ -21,7 +21,7 @@ import pinocchio as pin
 import qpsolvers
 from numba import njit
 
-from rnnctl.budget import CONTROL_DT_RANGE, check_control_dt
+from rnnctl.budget import CONTROL_DT_RANGE, DEFAULT_CONTROL_DT, check_control_dt
 from rnnctl.exceptions import InvalidInput
 from rnnctl.qp.assembly import OK, Assembly, check_status
 from rnnctl.qp.buffers import P_CLIP, P_EQRES, P_STEPS
@@ -119,7 +119,10 @@ class Controller:
     """
 
     def __init__(
-        self, problem: ControlProblem, solver: Solver | SolverSpec | str = "rnn", control_dt: float = 1e-3
+        self,
+        problem: ControlProblem,
+        solver: Solver | SolverSpec | str = "rnn",
+        control_dt: float = DEFAULT_CONTROL_DT,
     ):
         if not isinstance(problem, ControlProblem):
             raise InvalidInput(f"problem must be a ControlProblem, got {type(problem).__name__}")

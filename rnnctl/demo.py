@@ -17,7 +17,8 @@ from rnnctl.atomic import atomic_write, check_writable_folder, slug
 from rnnctl.exceptions import RnnctlError
 from rnnctl.scenario import load_scenario, shipped_scenarios
 from rnnctl.sim import simulate
-from rnnctl.sim.output import write_run
+from rnnctl.sim.run_folder import write_run
+from rnnctl.viz.figures import write_figures
 
 COLUMNS = (
     "scenario",
@@ -79,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
             sc = load_scenario(name).with_overrides(avoidance=avoid)
             result = simulate(sc, solver)
             run_name = f"{slug(sc.name)}-{result.metrics['solver']}{'' if avoid else '-noavoid'}"
-            write_run(result, out / run_name)
+            write_run(result, out / run_name, write_figures)
             rows.append({k: result.metrics[k] for k in COLUMNS})
             r = rows[-1]
             print(

@@ -11,6 +11,7 @@ accessor asked for, so a typo is an error, not a silent default.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
 from collections.abc import Callable, Mapping
@@ -22,6 +23,17 @@ import numpy as np
 REQUIRED = object()
 
 ErrorFactory = Callable[[str, str, str | None], Exception]
+
+
+def field_default(cls: type, name: str) -> Any:
+    """The default of field ``name`` of the dataclass ``cls``: readers take defaults from the
+    dataclass that declares them, so that a default is written once."""
+    f = {f.name: f for f in dataclasses.fields(cls)}[name]
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    raise KeyError(f"{cls.__name__}.{name} has no default")
 
 
 def is_number(v: Any) -> bool:

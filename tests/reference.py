@@ -11,7 +11,6 @@ import numpy as np
 import pinocchio as pin
 import qpsolvers
 
-from rnnctl.obstacles import Box, Capsule, ConvexMesh, Cylinder, PointCloud, PointSet, Sphere
 from rnnctl.qp.obstacle_rows import INACTIVE
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -57,56 +56,87 @@ def polytope_distance(ob, p, t):
     return dist, ob.rotation @ (delta / dist)
 
 
+def _points(ob, p, t, r, stamp):
+    out = []
+    for c in ob.points0 + ob.velocity * t:
+        delta = p - c
+        out.append((np.linalg.norm(delta), delta / np.linalg.norm(delta), ob.velocity))
+    return out
+
+
+def _sphere(ob, p, t, r, stamp):
+    delta = p - (ob.center + ob.velocity * t)
+    return [(np.linalg.norm(delta) - ob.radius, delta / np.linalg.norm(delta), ob.velocity)]
+
+
+def _capsule(ob, p, t, r, stamp):
+    c = ob.center + ob.velocity * t
+    s = c + np.clip((p - c) @ ob.axis, -ob.length / 2, ob.length / 2) * ob.axis
+    delta = p - s
+    return [(np.linalg.norm(delta) - ob.radius, delta / np.linalg.norm(delta), ob.velocity)]
+
+
+def _cylinder(ob, p, t, r, stamp):
+    rel = p - (ob.center + ob.velocity * t)
+    h = rel @ ob.axis
+    radial = rel - h * ob.axis
+    rho = np.linalg.norm(radial)
+    e_r, e_h = radial / rho, np.sign(h) * ob.axis
+    dr, dz = rho - ob.radius, abs(h) - ob.height / 2
+    if dr > 0 and dz > 0:
+        dist = np.hypot(dr, dz)
+        return [(dist, (dr * e_r + dz * e_h) / dist, ob.velocity)]
+    return [(dr, e_r, ob.velocity)] if dr >= dz else [(dz, e_h, ob.velocity)]
+
+
+def _box(ob, p, t, r, stamp):
+    local = ob.rotation.T @ (p - (ob.center + ob.velocity * t))
+    qv = np.abs(local) - ob.half_extents
+    outside = np.maximum(qv, 0.0) * np.sign(local)
+    if np.any(qv > 0):
+        dist = np.linalg.norm(outside)
+        return [(dist, ob.rotation @ (outside / dist), ob.velocity)]
+    k = int(np.argmax(qv))
+    n = np.zeros(3)
+    n[k] = np.sign(local[k])
+    return [(qv[k], ob.rotation @ n, ob.velocity)]
+
+
+def _mesh(ob, p, t, r, stamp):
+    dist, n = polytope_distance(ob, p, t)
+    return [(dist, n, ob.velocity)]
+
+
+#: The reference distance of each obstacle kind (by its scenario name), from the shape's
+#: definition: written here, independently of the kinds' compiled distances.
+NEAREST = {
+    "points": _points,
+    "sphere": _sphere,
+    "capsule": _capsule,
+    "cylinder": _cylinder,
+    "box": _box,
+    "mesh": _mesh,
+    "cloud": cloud_nearest,
+}
+
+
 def nearest(ob, p, t, r=0.0, stamp=0.0):
     """(signed distance, unit normal towards p, obstacle velocity) of p to each primitive of ob
     (r: the critical point's radius, for a point cloud's influence distance; stamp: the time
     of the cloud's last update)."""
-    out = []
-    if isinstance(ob, PointCloud):
-        return cloud_nearest(ob, p, r, t, stamp)
-    if isinstance(ob, ConvexMesh):
-        dist, n = polytope_distance(ob, p, t)
-        return [(dist, n, ob.velocity)]
-    if isinstance(ob, PointSet):
-        for c in ob.points0 + ob.velocity * t:
-            delta = p - c
-            out.append((np.linalg.norm(delta), delta / np.linalg.norm(delta), ob.velocity))
-        return out
-    c = ob.center + ob.velocity * t
-    if isinstance(ob, Sphere):
-        delta = p - c
-        return [(np.linalg.norm(delta) - ob.radius, delta / np.linalg.norm(delta), ob.velocity)]
-    if isinstance(ob, Capsule):
-        s = c + np.clip((p - c) @ ob.axis, -ob.length / 2, ob.length / 2) * ob.axis
-        delta = p - s
-        return [(np.linalg.norm(delta) - ob.radius, delta / np.linalg.norm(delta), ob.velocity)]
-    if isinstance(ob, Cylinder):
-        rel = p - c
-        h = rel @ ob.axis
-        radial = rel - h * ob.axis
-        r = np.linalg.norm(radial)
-        e_r, e_h = radial / r, np.sign(h) * ob.axis
-        dr, dz = r - ob.radius, abs(h) - ob.height / 2
-        if dr > 0 and dz > 0:
-            dist = np.hypot(dr, dz)
-            return [(dist, (dr * e_r + dz * e_h) / dist, ob.velocity)]
-        return [(dr, e_r, ob.velocity)] if dr >= dz else [(dz, e_h, ob.velocity)]
-    if isinstance(ob, Box):
-        local = ob.rotation.T @ (p - c)
-        qv = np.abs(local) - ob.half_extents
-        outside = np.maximum(qv, 0.0) * np.sign(local)
-        if np.any(qv > 0):
-            dist = np.linalg.norm(outside)
-            return [(dist, ob.rotation @ (outside / dist), ob.velocity)]
-        k = int(np.argmax(qv))
-        n = np.zeros(3)
-        n[k] = np.sign(local[k])
-        return [(qv[k], ob.rotation @ n, ob.velocity)]
-    raise TypeError(type(ob))
+    return NEAREST[ob.kind](ob, p, r=r, t=t, stamp=stamp)
 
 
-def qp11(problem, q, t):
-    """QP (11) of ``problem`` at (q, t) (position task, no discrete-time cap) as a Problem."""
+def capped(D, g, control_dt):
+    """sgn(D)·g_Δt(|D|), g_Δt = min(g(|D|), |D|/Δt): the discrete-time cap of rnnctl.qp.class_k
+    (a step of Δt at the capped rate cannot carry D past 0); ``control_dt`` = 0: no cap."""
+    rate = min(g, abs(D) / control_dt) if control_dt > 0 else g
+    return np.sign(D) * rate
+
+
+def qp11(problem, q, t, control_dt=0.0):
+    """QP (11) of ``problem`` at (q, t) (position task) as a Problem, with the discrete-time
+    cap of the period ``control_dt`` [s] on g (0: the continuous-time rows as written)."""
     robot, par = problem.robot, problem.parameters
     axes = list(robot.task_axes)
     pos, jac, _ = frames(robot, q)
@@ -131,7 +161,7 @@ def qp11(problem, q, t):
                     continue
                 D = dist - robot.radii[i] - par.safety_distance - ob.margin
                 G.append(-n @ jac[1 + i, :3][axes])
-                h.append(np.sign(D) * par.class_k(np.array([abs(D)]))[0] - n @ v)
+                h.append(capped(D, par.class_k(np.array([abs(D)]))[0], control_dt) - n @ v)
     G = np.array(G) if G and par.avoidance else None
     h = np.array(h) if h and par.avoidance else None
     n = robot.n

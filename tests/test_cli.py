@@ -6,16 +6,20 @@ import io
 import json
 import os
 import re
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_runs import ENV, PLANAR, edit, one_line, rnnctl, side_entries, snapshot, write
+from conftest import sigint_default
 
 from rnnctl.cli import main
 from rnnctl.scenario import shipped_scenarios
-from rnnctl.sim.plots import FIGURES
+from rnnctl.viz.figures import FIGURES
 
 METRIC_KEYS = {
     "scenario",
@@ -233,3 +237,224 @@ def test_a_command_whose_extra_is_missing_says_what_to_install(monkeypatch, caps
         "(No module named 'pyarrow')"
     ]
     assert main(["bench", "--help"]) == 0  # the others are untouched
+
+
+# -- one-line errors and exit codes of the commands, run as a user would (issue 7) ----------
+
+
+@pytest.mark.parametrize(("name", "folder"), [("../../escape", "escape-rnn"), ("/tmp/abs", "tmp-abs-rnn")])
+def test_default_out_is_a_slug_of_the_name(tmp_path, name, folder):
+    work = tmp_path / "a" / "b"
+    work.mkdir(parents=True)
+    path = write(work, "s.toml", edit(PLANAR, r"^name = .*$", f"name = {json.dumps(name)}"))
+    proc = rnnctl("simulate", path, "--duration", "0.01", "--no-figures", cwd=work)
+    assert proc.returncode == 0, proc.stderr
+    assert sorted(p.name for p in (work / "out").iterdir()) == [folder]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a"]
+    assert sorted(p.name for p in (tmp_path / "a").iterdir()) == ["b"]
+    assert not Path("/tmp/abs").exists() or not (Path("/tmp/abs") / "metrics.json").exists()
+
+@pytest.mark.parametrize("kind", ["file", "below-a-file"])
+def test_bad_out_is_one_line_before_the_simulation(tmp_path, kind):
+    (tmp_path / "F").write_text("a file")
+    out = "F" if kind == "file" else "F/run"
+    proc = rnnctl("simulate", "single-obstacle", "--out", out, cwd=tmp_path)  # 20 s run if not refused
+    one_line(proc, 2, f"rnnctl: error: --out {out}:", "not a folder")
+    assert proc.stdout == "" and (tmp_path / "F").read_text() == "a file"
+    assert side_entries(tmp_path) == []
+
+@pytest.mark.skipif(not Path("/sys/kernel").is_dir(), reason="needs Linux sysfs (read-only even for root)")
+def test_read_only_out_is_one_line(tmp_path):
+    proc = rnnctl("simulate", "single-obstacle", "--out", "/sys/kernel/rnnctl-out", cwd=tmp_path)
+    one_line(proc, 2, "rnnctl: error: --out /sys/kernel/rnnctl-out: cannot write in /sys/kernel")
+    assert proc.stdout == ""
+
+def test_bad_out_is_refused_without_simulating(tmp_path, monkeypatch, capsys):
+    def must_not_run(*args, **kwargs):
+        raise AssertionError("the simulation started before --out was checked")
+
+    monkeypatch.setattr("rnnctl.sim.simulate", must_not_run)
+    (tmp_path / "F").write_text("a file")
+    assert main(["simulate", "single-obstacle", "--out", str(tmp_path / "F")]) == 2
+    assert "--out" in capsys.readouterr().err
+
+def test_out_home_is_never_replaced(tmp_path):
+    home = tmp_path / "home"
+    (home / "docs").mkdir(parents=True)
+    (home / "docs" / "thesis.tex").write_text("precious")
+    proc = rnnctl(
+        "simulate",
+        "single-obstacle",
+        "--duration",
+        "0.01",
+        "--out",
+        "~",
+        cwd=tmp_path,
+        env={**ENV, "HOME": str(home)},
+    )
+    one_line(proc, 2, "--out ~:", "not an rnnctl run folder")
+    assert (home / "docs" / "thesis.tex").read_text() == "precious" and side_entries(tmp_path) == []
+
+def test_three_number_target_on_the_planar_arm_blames_the_target(tmp_path):
+    path = write(tmp_path, "t.toml", edit(PLANAR, r"^center = .*$", "center = [0.4, 0.4, 0.0]"))
+    one_line(rnnctl("simulate", path, "--out", "o", cwd=tmp_path), 2, "t.toml: [target]", "task space has 2")
+    assert not (tmp_path / "o").exists() and side_entries(tmp_path) == []
+
+@pytest.mark.parametrize("value", ["nan", "inf", "0", "-1", "abc"])
+def test_bad_duration_values(tmp_path, value):
+    one_line(
+        rnnctl("simulate", "single-obstacle", "--duration", value, "--out", "o", cwd=tmp_path),
+        2,
+        "rnnctl: error:",
+    )
+    assert not (tmp_path / "o").exists()
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--scenarios", "no-such-scenario"], "no-such-scenario"),
+        (["--duration", "-1"], "--duration"),
+        (["--duration", "0"], "--duration"),
+        (["--duration", "0.0001", "--scenarios", "single-obstacle"], "shorter than control_dt"),
+        (["--solvers", "nosuch"], "nosuch"),
+        (["--timeout", "0"], "--timeout"),
+    ],
+)
+def test_bench_bad_input_exits_2_before_running(tmp_path, args, needle):
+    one_line(rnnctl("bench", *args, "--out", "b", cwd=tmp_path), 2, "rnnctl: error:", needle)
+    assert not (tmp_path / "b" / "results.csv").exists() and not (tmp_path / "b" / "report.md").exists()
+
+def test_bench_out_is_a_file(tmp_path):
+    (tmp_path / "b").write_text("x")
+    one_line(rnnctl("bench", "--out", "b", cwd=tmp_path), 2, "--out b:", "not a folder")
+
+def test_usage_errors_are_one_line(tmp_path):
+    one_line(rnnctl("simulate", cwd=tmp_path), 2, "rnnctl: error:")
+    one_line(rnnctl("list", "extra", cwd=tmp_path), 2, "rnnctl: error:")
+    one_line(rnnctl("frobnicate", cwd=tmp_path), 2, "rnnctl: error:")
+
+@pytest.mark.parametrize(
+    ("exc", "code", "needle"),
+    [
+        (TypeError("unsupported operand"), 1, "rnnctl: internal error: TypeError: unsupported operand"),
+        (MemoryError("Unable to allocate 7.28 TiB"), 2, "rnnctl: error: out of memory (Unable to allocate"),
+        (OSError(28, "No space left on device", "/x/trajectory.npz"), 2, "/x/trajectory.npz: No space left"),
+        (
+            SystemError("CPUDispatcher returned a result with an exception set"),
+            1,
+            "internal error: SystemError",
+        ),
+    ],
+)
+def test_unexpected_exceptions_are_one_line(tmp_path, monkeypatch, capsys, exc, code, needle):
+    def fails(*args, **kwargs):
+        raise exc
+
+    monkeypatch.setattr("rnnctl.sim.simulate", fails)
+    assert main(["simulate", "single-obstacle", "--duration", "0.01", "--out", str(tmp_path / "o")]) == code
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and needle in err, err
+    assert list(tmp_path.iterdir()) == []
+
+def test_systemerror_from_an_interrupt_in_compiled_code_is_an_interrupt(tmp_path, monkeypatch, capsys):
+    def numba_like(*args, **kwargs):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as ki:
+            raise SystemError(
+                "CPUDispatcher(<function rnn_tick>) returned a result with an exception set"
+            ) from ki
+
+    monkeypatch.setattr("rnnctl.sim.simulate", numba_like)
+    assert main(["simulate", "single-obstacle", "--out", str(tmp_path / "o")]) == 130
+    assert capsys.readouterr().err == "rnnctl: interrupted\n"
+    assert list(tmp_path.iterdir()) == []
+
+def test_fail_on_violation_exit_3_after_writing(tmp_path):
+    proc = rnnctl(
+        "simulate",
+        "multi-obstacle",
+        "--duration",
+        "0.05",
+        "--no-figures",
+        "--out",
+        "o",
+        "--fail-on-violation",
+        cwd=tmp_path,
+    )
+    one_line(proc, 3, "rnnctl: violation: clearance 0.0929 m < d - 1 mm = 0.0990 m")
+    assert (tmp_path / "o" / "metrics.json").is_file()
+    ok = rnnctl(
+        "simulate",
+        "single-obstacle",
+        "--duration",
+        "0.05",
+        "--no-figures",
+        "--out",
+        "p",
+        "--fail-on-violation",
+        cwd=tmp_path,
+    )
+    assert ok.returncode == 0 and ok.stderr == "", ok.stderr
+
+def heavy_scenario(tmp_path: Path) -> Path:
+    """A planar scenario whose ticks spend ~7 ms each in numba code (10,000 RNN steps)."""
+    text = edit(PLANAR, r"^epsilon = .*$", "epsilon = 0.001\nsubsteps = 10000\ntolerance = 0.0")
+    return write(tmp_path, "heavy.toml", text)
+
+def start_heavy_run(tmp_path: Path, out: str) -> subprocess.Popen:
+    """Start a 5 s heavy run into ``out`` and wait until it simulates (its staging folder exists)."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "rnnctl", "simulate", str(heavy_scenario(tmp_path)), "--duration", "5",
+         "--no-figures", "--out", out],
+        cwd=tmp_path, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=sigint_default,
+    )  # fmt: skip
+    deadline = time.monotonic() + 120
+    while not any(".rnnctl-tmp-" in p.name for p in tmp_path.iterdir()):
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline, "the run never started"
+        time.sleep(0.05)
+    time.sleep(1.0)  # well inside the simulation: ~99% of it is compiled code
+    assert proc.poll() is None, "the heavy run finished before the signal"
+    return proc
+
+@pytest.fixture
+def previous_run(tmp_path):
+    assert (
+        main(
+            [
+                "simulate",
+                "single-obstacle",
+                "--duration",
+                "0.01",
+                "--no-figures",
+                "--out",
+                str(tmp_path / "D"),
+            ]
+        )
+        == 0
+    )
+    return snapshot(tmp_path / "D")
+
+def test_ctrl_c_in_compiled_code(tmp_path, previous_run):
+    proc = start_heavy_run(tmp_path, "D")
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert err == "rnnctl: interrupted\n", err  # no SystemError traceback
+    assert snapshot(tmp_path / "D") == previous_run
+    assert side_entries(tmp_path) == []
+
+def test_sigkill_leaves_the_previous_run_and_the_next_run_cleans_up(tmp_path, previous_run):
+    proc = start_heavy_run(tmp_path, "D")
+    proc.kill()
+    proc.communicate(timeout=60)
+    assert proc.returncode == -signal.SIGKILL
+    assert snapshot(tmp_path / "D") == previous_run
+    assert len(side_entries(tmp_path)) == 1  # the dead run's staging folder
+    ok = rnnctl(
+        "simulate", "single-obstacle", "--duration", "0.01", "--no-figures", "--out", "E", cwd=tmp_path
+    )
+    assert ok.returncode == 0, ok.stderr
+    assert side_entries(tmp_path) == [] and snapshot(tmp_path / "D") == previous_run

@@ -18,7 +18,7 @@ from matplotlib.patches import Circle, Polygon, Rectangle  # noqa: E402
 from rnnctl.exceptions import RunFolderError  # noqa: E402
 from rnnctl.scenario import load_scenario, parse_scenario  # noqa: E402
 from rnnctl.sim import simulate  # noqa: E402
-from rnnctl.sim.output import write_run  # noqa: E402
+from rnnctl.sim.run_folder import write_run  # noqa: E402
 from rnnctl.viz.compare import compare_runs  # noqa: E402
 from rnnctl.viz.compare import main as compare_main  # noqa: E402
 from rnnctl.viz.figures import FIGURES, LAMBDA2_LABEL, build_figures, infeasible_spans  # noqa: E402
@@ -189,11 +189,11 @@ def test_compare_runs(tmp_path):
     dirs = []
     for solver in ("rnn", "osqp"):
         dirs.append(tmp_path / solver)
-        write_run(run("single-obstacle", 0.5, solver), dirs[-1], figures=False)
+        write_run(run("single-obstacle", 0.5, solver), dirs[-1])
     out = compare_runs(dirs, tmp_path / "compare.png")
     assert out.stat().st_size > 10_000
     other = tmp_path / "multi"
-    write_run(run("multi-obstacle", 1.0), other, figures=False)
+    write_run(run("multi-obstacle", 1.0), other)
     with pytest.raises(RunFolderError, match="different scenarios"):
         compare_runs([dirs[0], other], tmp_path / "x.png")
     assert compare_main([str(dirs[0]), str(tmp_path / "nothing"), "--out", str(tmp_path / "y.png")]) == 2

@@ -82,7 +82,7 @@ def test_iiwa_cylinder_closed_loop_rnn(closed_loop):
 
 
 def test_plot_3d_writes_figures(closed_loop, tmp_path):
-    from rnnctl.sim.plots3d import plot_3d
+    from rnnctl.viz.figures3d import plot_3d
 
     paths = plot_3d(closed_loop, tmp_path)
     assert [p.name for p in paths] == ["path3d.png", "snapshots3d.png"]

@@ -21,11 +21,11 @@ from rnnctl.exceptions import InvalidInput, RunFolderError, ToolNotFound
 from rnnctl.robot.loading import models_dir
 from rnnctl.scenario import load_scenario
 from rnnctl.sim import simulate
-from rnnctl.sim.output import write_run
+from rnnctl.sim.run_folder import write_run
 from rnnctl.viz.animation import FPS, frame_ticks, write_animation
 from rnnctl.viz.replay import REPLAY_FPS, sample_ticks, write_replay
 from rnnctl.viz.replay_scene import robot_geometry
-from rnnctl.viz.run_folder import SCENARIO_FILE, load_run
+from rnnctl.sim.run_folder import SCENARIO_FILE, load_run
 
 
 @functools.cache
@@ -256,7 +256,7 @@ def test_bad_animation_arguments(tmp_path):
 
 
 def test_replay_of_a_bad_folder(tmp_path, capsys):
-    write_run(run("single-obstacle"), tmp_path / "ok", figures=False)
+    write_run(run("single-obstacle"), tmp_path / "ok")
     broken = tmp_path / "no-scenario"
     shutil.copytree(tmp_path / "ok", broken)
     (broken / SCENARIO_FILE).unlink()
@@ -280,7 +280,7 @@ def test_scenario_copy_with_a_robot_beside_it(tmp_path):
     scenario_text = open(text).read().replace('robot = "planar4"', 'robot = "planar4.toml"')
     (own / "scenario.toml").write_text(scenario_text)
     result = simulate(load_scenario(own / "scenario.toml").with_overrides(duration=0.05), "rnn")
-    write_run(result, tmp_path / "run", figures=False)
+    write_run(result, tmp_path / "run")
     back = load_run(tmp_path / "run")
     assert back.scenario.robot == str((own / "planar4.toml").resolve())
     assert back.robot.n == 4 and back.scenario.duration == 0.05

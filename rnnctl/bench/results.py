@@ -2,18 +2,17 @@
 
 The header is ``kind`` and then every field of every row kind, each once; a row leaves
 the columns of other kinds empty. The file is written atomically (a temporary file beside
-it, then ``os.replace``), so a crash never leaves half a table.
+it, then one rename: :mod:`rnnctl.atomic`), so a crash never leaves half a table.
 """
 
 from __future__ import annotations
 
 import csv
-import os
-import tempfile
 import typing
 from dataclasses import fields
 from pathlib import Path
 
+from rnnctl.atomic import atomic_file
 from rnnctl.bench.config import BenchmarkError
 from rnnctl.bench.rows import ROW_KINDS, Row, field_type
 
@@ -35,23 +34,15 @@ def _cell(value) -> str:
 
 
 def write_csv(rows: typing.Iterable[Row], path: Path) -> Path:
-    """Write ``rows`` to ``path`` atomically (temporary file beside it, then ``os.replace``)."""
+    """Write ``rows`` to ``path`` atomically (:func:`rnnctl.atomic.atomic_file`)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     header = columns()
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(header)
-            for row in rows:
-                values = {"kind": row.kind, **{f.name: _cell(getattr(row, f.name)) for f in fields(row)}}
-                w.writerow([values.get(c, "") for c in header])
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_file(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        for row in rows:
+            values = {"kind": row.kind, **{f.name: _cell(getattr(row, f.name)) for f in fields(row)}}
+            w.writerow([values.get(c, "") for c in header])
     return path
 
 

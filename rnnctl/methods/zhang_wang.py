@@ -39,7 +39,9 @@ class ZhangWang(ExactQP):
 
     name = "zhang-wang"
 
-    def __init__(self, gain: float = ESCAPE_GAIN, feasibility_tolerance: float = 1e-6, control_dt: float = 1e-3):
+    def __init__(
+        self, gain: float = ESCAPE_GAIN, feasibility_tolerance: float = 1e-6, control_dt: float = 1e-3
+    ):
         if not (np.isfinite(gain) and gain > 0):
             raise InvalidInput(f"zhang-wang gain must be a positive number [1/s], got {gain!r}")
         super().__init__(feasibility_tolerance, control_dt=control_dt)

@@ -15,10 +15,12 @@ from pathlib import Path
 
 import numpy as np
 
-from rnnctl.exceptions import InvalidObstacle, ObstacleFileError
+from rnnctl.exceptions import InvalidObstacle, ObstacleFileError, RnnctlError
+from rnnctl.obstacles import reading
 from rnnctl.obstacles.box import rotation_matrix
-from rnnctl.obstacles.obstacle import TranslatingShape, positive, primitive
-from rnnctl.obstacles.proximity import EXTERNAL
+from rnnctl.obstacles.obstacle import TranslatingShape, positive
+from rnnctl.obstacles.primitive import EXTERNAL, primitive
+from rnnctl.obstacles.surfaces import Mesh, hull_mesh, offset_hull
 
 #: coal's GJK tolerance for the distances to a mesh.
 GJK_TOLERANCE = 1e-9
@@ -49,7 +51,7 @@ def load_vertices(path, scale: float = 1.0) -> np.ndarray:
     return vertices
 
 
-class ConvexMesh(TranslatingShape):
+class ConvexMesh(TranslatingShape, kind="mesh"):
     """The convex hull of a mesh, at pose (R, c(t) = c + v t).
 
     Args:
@@ -102,8 +104,48 @@ class ConvexMesh(TranslatingShape):
         """The convex hull of a mesh file's vertices (:func:`load_vertices`); keywords as the class."""
         return cls(load_vertices(path, positive(scale, "mesh scale")), **keywords)
 
+    @classmethod
+    def from_table(cls, r) -> ConvexMesh:
+        """``vertices`` (rows of 3 numbers) or ``file`` (a mesh file beside the scenario, ``scale?``),
+        ``center?``, ``rotation?``, ``velocity?``, ``margin?``."""
+        pose = {
+            "center": r.vector("center", None, 3),
+            "rotation": reading.rotation(r),
+            "velocity": reading.velocity(r),
+            "margin": reading.margin(r),
+        }
+        pose = {k: v for k, v in pose.items() if v is not None}  # absent: the class's default
+        if reading.one_of(r, "vertices") == "file":
+            path = reading.file(r)
+            try:
+                scale = r.number("scale", None, positive=True)
+                vertices = load_vertices(path, *(() if scale is None else (scale,)))
+            except RnnctlError as exc:
+                raise r.error("file", str(exc)) from exc
+            key = "file"
+        else:
+            vertices, key = r.matrix("vertices", (3,), "vertices"), "vertices"
+        try:
+            return cls(vertices, **pose)
+        except RnnctlError as exc:
+            raise r.error(key, str(exc)) from exc
+
+    def fields(self) -> dict:
+        """The vertices inline (a mesh read from a file is written as its vertices)."""
+        out = {"vertices": self.vertices.tolist(), **self.motion_fields()}
+        if not np.array_equal(self.rotation, np.eye(3)):
+            out["rotation"] = self.rotation.tolist()
+        return out
+
     def primitives(self) -> np.ndarray:
         return self._prims
+
+    @property
+    def frame_rotation(self) -> np.ndarray:
+        return self.rotation
+
+    def surface(self, offset: float, view=None) -> Mesh:
+        return hull_mesh(self.vertices) if offset <= 0 else offset_hull(self.vertices, offset)
 
     def external_geometry(self, prims, points, radii, t, out) -> None:
         """coal's signed distance, normal and witness from each A_i to the hull (see the module)."""

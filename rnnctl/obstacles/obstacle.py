@@ -10,13 +10,12 @@ the number of rows, hence the size of the RNN state λ2, never changes.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import NamedTuple
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
-from numba import njit
 
 from rnnctl.exceptions import InvalidInput
-from rnnctl.obstacles.proximity import MARGIN_COLUMN, WIDTH, proximity
+from rnnctl.obstacles.surfaces import Outline, Surface, View, projected_outline
 
 
 class Proximity(NamedTuple):
@@ -92,39 +91,33 @@ def noise_margin(sigma: float, sigmas: float = 4.0) -> float:
     return float(sigmas) * sigma
 
 
-def primitive(kind: int, center, velocity=None, margin: float = 0.0) -> np.ndarray:
-    """A primitive row of :data:`~rnnctl.obstacles.proximity.WIDTH` floats (t₀ = 0)."""
-    row = np.zeros(WIDTH)
-    row[0] = kind
-    row[MARGIN_COLUMN] = margin
-    c = np.asarray(center, dtype=float)
-    row[1 : 1 + c.shape[0]] = c
-    if velocity is not None:
-        v = np.asarray(velocity, dtype=float)
-        row[4 : 4 + v.shape[0]] = v
-    return row
+#: The compiled distances of every (point, primitive) pair, the kinds' dispatch
+#: :func:`rnnctl.obstacles.proximity.proximity_table`: that module imports every kind's module
+#: (each defines its distance), so it hands the dispatch in here (:func:`set_dispatch`) when
+#: it loads instead of this module importing it.
+_DISPATCH: list = [None]
 
 
-@njit(cache=True)
-def proximity_table(prims, points, t, dist, normal, witness, velocity):
-    """:func:`~rnnctl.obstacles.proximity.proximity` for every (point, primitive) pair."""
-    m = points.shape[1]
-    for i in range(points.shape[0]):
-        pz = points[i, 2] if m == 3 else 0.0
-        for j in range(prims.shape[0]):
-            d, nx, ny, nz, wx, wy, wz = proximity(prims[j], points[i, 0], points[i, 1], pz, t)
-            dist[i, j] = d
-            normal[i, j, 0], normal[i, j, 1] = nx, ny
-            witness[i, j, 0], witness[i, j, 1] = wx, wy
-            velocity[i, j, 0], velocity[i, j, 1] = prims[j, 4], prims[j, 5]
-            if m == 3:
-                normal[i, j, 2], witness[i, j, 2], velocity[i, j, 2] = nz, wz, prims[j, 6]
+def set_dispatch(table) -> None:
+    """Take the compiled dispatch ``table(prims, points, t, dist, normal, witness, velocity)``."""
+    _DISPATCH[0] = table
 
 
 class Obstacle(ABC):
     """An obstacle in the task space (dimension ``dim``), possibly moving with time.
 
+    Each kind of obstacle is one subclass in its own module, registered by its scenario
+    name (``class Sphere(TranslatingShape, kind="sphere")``), and owns all that is
+    particular to it:
+
+    - its rows: :meth:`primitives` (the packed rows, whose kind code selects the compiled
+      distance its module defines) or :meth:`external_geometry`;
+    - its scenario table: :meth:`from_table` reads it, :meth:`to_table` writes it;
+    - its drawing: :meth:`surface` and :meth:`outline` (:mod:`rnnctl.obstacles.surfaces`);
+    - its true shape for coal: :meth:`coal_geometries` and :meth:`coal_placement`.
+
     Attributes:
+        kind: The scenario-file name of the kind (``[[obstacles]] kind = ...``).
         margin: Distance [m] added to the safety distance d for this obstacle's rows
             (0 by default; see :func:`noise_margin` for a measured obstacle).
         external: Whether the rows' geometry comes from :meth:`external_geometry` (filled
@@ -132,12 +125,55 @@ class Obstacle(ABC):
             :func:`~rnnctl.obstacles.proximity.proximity`.
     """
 
+    kind: ClassVar[str]
     dim: int
     margin: float = 0.0
     external: bool = False
     #: Whether the obstacle keeps its measured positions itself (a point cloud), instead of
     #: in its primitives' centres.
     keeps_positions: bool = False
+    #: Whether the body is bounded; an unbounded one (a plane) is drawn only inside a view.
+    bounded: bool = True
+    _registry: ClassVar[dict[str, type[Obstacle]]] = {}
+
+    def __init_subclass__(cls, kind: str | None = None, **keywords) -> None:
+        super().__init_subclass__(**keywords)
+        if kind is not None:
+            known = Obstacle._registry.get(kind)
+            if known is not None and known.__qualname__ != cls.__qualname__:
+                raise TypeError(
+                    f"obstacle kind {kind!r} is registered twice ({known.__name__}, {cls.__name__})"
+                )
+            cls.kind = kind
+            Obstacle._registry[kind] = cls
+
+    @staticmethod
+    def kinds() -> dict[str, type[Obstacle]]:
+        """The registered kinds, scenario name → class, by name."""
+        return dict(sorted(Obstacle._registry.items()))
+
+    # -- scenario files ------------------------------------------------------------------------
+
+    @classmethod
+    @abstractmethod
+    def from_table(cls, r) -> Obstacle:
+        """The obstacle of one ``[[obstacles]]`` table (``r``: a :class:`~rnnctl.reader.TableReader`
+        whose ``kind`` is read; the caller calls ``r.finish()``). Errors name the file and key."""
+
+    @abstractmethod
+    def fields(self) -> dict[str, Any]:
+        """The keys of this obstacle's table but ``kind`` and ``margin``: numbers, strings and
+        (nested) lists of numbers, as :meth:`from_table` reads them back."""
+
+    def to_table(self) -> dict[str, Any]:
+        """The ``[[obstacles]]`` table of this obstacle: read back by :meth:`from_table`, it
+        gives the same obstacle (``margin`` only where it is not 0)."""
+        table = {"kind": self.kind, **self.fields()}
+        if self.margin:
+            table["margin"] = float(self.margin)
+        return table
+
+    # -- rows ---------------------------------------------------------------------------------
 
     def external_geometry(
         self, prims: np.ndarray, points: np.ndarray, radii: np.ndarray, t: float, out: np.ndarray
@@ -156,12 +192,6 @@ class Obstacle(ABC):
                 there [m/s].
         """
         raise NotImplementedError(f"{type(self).__name__} has compiled rows (it is not EXTERNAL)")
-
-    def coal_geometries(self) -> list:
-        """One coal geometry per primitive, in its own frame (see :func:`placement`)."""
-        import coal
-
-        return [coal.Sphere(0.0) for _ in range(self.count)]
 
     @abstractmethod
     def primitives(self) -> np.ndarray:
@@ -187,38 +217,44 @@ class Obstacle(ABC):
             self.external_geometry(prims.copy(), points, np.zeros(a), float(t), geo)
             return Proximity(geo[:, :, 0], geo[:, :, 1:4], geo[:, :, 4:7], geo[:, :, 7:10])
         out = Proximity(np.empty((a, b)), np.empty((a, b, m)), np.empty((a, b, m)), np.empty((a, b, m)))
-        proximity_table(prims, points, float(t), *out)
+        _DISPATCH[0](prims, points, float(t), *out)
         return out
 
+    # -- drawing ------------------------------------------------------------------------------
 
-def placement(prim: np.ndarray, center: np.ndarray):
-    """The world placement (``pinocchio.SE3``) of a primitive's coal geometry at centre ``center``.
+    @property
+    def frame_rotation(self) -> np.ndarray:
+        """Rotation (3, 3) of the frame :meth:`surface` is drawn in, to the world."""
+        return np.eye(3)
 
-    coal's cylinders and capsules lie along their z axis, boxes and meshes (EXTERNAL) in
-    their own frame.
-    """
-    import pinocchio as pin
+    def surface(self, offset: float, view: View | None = None) -> Surface | None:
+        """The surface at distance ``offset`` [m] from the obstacle (0: the body itself), in its
+        frame around each reference point; None for a body of no size (a point, drawn as a
+        marker). ``view`` bounds what is worth drawing of a large obstacle."""
+        return None
 
-    from rnnctl.obstacles.proximity import BOX, CAPSULE, CYLINDER, EXTERNAL
+    def outline(self, offset: float, axes: tuple[int, int], view: View | None = None) -> Outline | None:
+        """The outline of :meth:`surface` seen along the world axis not in ``axes`` (e.g. (0, 1):
+        from above); None where the surface is None."""
+        surface = self.surface(offset, view)
+        return None if surface is None else projected_outline(surface, self.frame_rotation, axes)
 
-    kind = int(prim[0])
-    R = np.eye(3)
-    if kind in (CYLINDER, CAPSULE):
-        R = _rotation_to(prim[10:13])
-    elif kind in (BOX, EXTERNAL):
-        R = prim[16:25].reshape(3, 3, order="F")
-    c = np.zeros(3)
-    c[: center.shape[0]] = center
-    return pin.SE3(R, c)
+    # -- coal -----------------------------------------------------------------------------------
 
+    def coal_geometries(self) -> list:
+        """One coal geometry per primitive, in its own frame (see :meth:`coal_placement`)."""
+        import coal
 
-def _rotation_to(axis: np.ndarray) -> np.ndarray:
-    """A rotation taking z to the unit vector ``axis``."""
-    z = np.asarray(axis, dtype=float)
-    helper = np.eye(3)[int(np.argmin(np.abs(z)))]
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
-    return np.column_stack([x, np.cross(z, x), z])
+        return [coal.Sphere(0.0) for _ in range(self.count)]
+
+    def coal_placement(self, prim: np.ndarray, center: np.ndarray):
+        """The world placement (``pinocchio.SE3``) of a primitive's coal geometry at ``center``
+        (its reference point, (dim,) [m])."""
+        import pinocchio as pin
+
+        c = np.zeros(3)
+        c[: center.shape[0]] = center
+        return pin.SE3(self.frame_rotation, c)
 
 
 class TranslatingShape(Obstacle):
@@ -226,6 +262,13 @@ class TranslatingShape(Obstacle):
 
     Subclasses set ``center`` and ``velocity`` (shape (3,)) and implement :meth:`primitives`.
     """
+
+    def motion_fields(self) -> dict[str, Any]:
+        """``center`` and, if it moves, ``velocity``: the keys every shape's table starts with."""
+        out: dict[str, Any] = {"center": self.center.tolist()}
+        if np.any(self.velocity != 0):
+            out["velocity"] = self.velocity.tolist()
+        return out
 
     dim = 3
     center: np.ndarray

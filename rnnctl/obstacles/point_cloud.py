@@ -32,9 +32,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from rnnctl.exceptions import EmptyPointCloud, InvalidInput, InvalidObstacle
-from rnnctl.obstacles.obstacle import Obstacle, nonnegative, positive, primitive
-from rnnctl.obstacles.proximity import EXTERNAL
+from rnnctl.exceptions import EmptyPointCloud, InvalidInput, InvalidObstacle, RnnctlError
+from rnnctl.obstacles import reading
+from rnnctl.obstacles.obstacle import Obstacle, nonnegative, positive
+from rnnctl.obstacles.primitive import EXTERNAL, primitive
+from rnnctl.obstacles.surfaces import Ball
 
 #: Default number K of cloud points per critical point.
 NEIGHBOURS = 8
@@ -267,7 +269,7 @@ def _cloud(value, what: str, count: int | None = None) -> np.ndarray:
     return np.ascontiguousarray(p)
 
 
-class PointCloud(Obstacle):
+class PointCloud(Obstacle, kind="cloud"):
     """Obstacle points from a sensor, up to 10,000 measured; a·K rows (see the module).
 
     Args:
@@ -298,8 +300,47 @@ class PointCloud(Obstacle):
         self._prims[:, 16:25] = np.eye(3).reshape(-1)
         self._best = np.zeros((0, self.neighbours), dtype=np.int64)
 
+    @classmethod
+    def from_table(cls, r) -> PointCloud:
+        """``points`` (rows of 3 numbers) or ``file`` (an (N, 3) ``.npy`` beside the scenario),
+        ``neighbours?``, ``influence?`` [m], ``velocity?``, ``margin?``."""
+        if reading.one_of(r, "points") == "file":
+            path = reading.file(r)
+            if path.suffix != ".npy":
+                raise r.error("file", f"expected a .npy file of (N, 3) points, got {str(path)!r}")
+            try:
+                points, key = np.load(path, allow_pickle=False), "file"
+            except (OSError, ValueError, EOFError) as exc:
+                raise r.error("file", f"cannot read {str(path)!r} as a .npy array: {exc}") from exc
+        else:
+            points, key = r.matrix("points", (3,)), "points"
+        neighbours = r.integer("neighbours", NEIGHBOURS)
+        influence = r.number("influence", INFLUENCE, "m", positive=True)
+        velocity = reading.velocity(r)
+        try:
+            return cls(points, neighbours, influence, velocity, reading.margin(r))
+        except RnnctlError as exc:
+            raise r.error(key, str(exc)) from exc
+
+    def fields(self) -> dict:
+        """The points inline, K and the influence; a common velocity (per-point velocities
+        are measured ones and are not written)."""
+        out: dict = {
+            "points": self.points.tolist(),
+            "neighbours": self.neighbours,
+            "influence": self.influence,
+        }
+        v = self.velocities
+        if v.shape[0] and np.any(v != 0) and np.all(v == v[0]):
+            out["velocity"] = v[0].tolist()
+        return out
+
     def primitives(self) -> np.ndarray:
         return self._prims
+
+    def surface(self, offset: float, view=None) -> Ball | None:
+        """Drawn as its K representative points (markers, keep-out balls of radius d)."""
+        return Ball(offset) if offset > 0 else None
 
     def set_positions(self, positions, velocities=None) -> None:
         """Replace the points (shape (N, 3) [m]) and their velocities ((3,) or (N, 3) [m/s]).

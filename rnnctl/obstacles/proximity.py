@@ -7,28 +7,12 @@ signed distance from A to the primitive (negative inside a solid), the unit grad
 that distance (the unit vector of (7), from the obstacle towards A), the witness point
 O = A − dist·n on the obstacle, and the obstacle's velocity Ȯ there.
 
-Every primitive translates: its reference point is c(t) = c₀ + v (t − t₀), where t₀ is the
-time of the last update (0 for a scenario's obstacles). Layout of a primitive row:
-
-====== ===========================================================
-column meaning
-====== ===========================================================
-0      kind code (:data:`KINDS`)
-1–3    c₀: centre / point [m]
-4–6    v: velocity [m/s]
-7      t₀ [s]
-8      R: radius [m] (sphere, cylinder, capsule)
-9      h: half height (cylinder), half length (capsule) [m]
-10–12  axis, unit (cylinder, capsule)
-13–15  a vector normal to the axis (cylinder) / half extents (box) [m]
-16–24  rotation of a box, column-major (box frame → world); of a mesh (EXTERNAL)
-25     margin [m]: added to the safety distance d for this primitive's rows (a
-       measured obstacle's noise allowance, :func:`~rnnctl.obstacles.noise_margin`)
-====== ===========================================================
-
-EXTERNAL primitives (convex meshes, point-cloud slots) have no compiled distance: their
-rows' geometry is filled in before the compiled assembly, each tick, by the obstacle
-itself (:meth:`rnnctl.obstacles.Obstacle.external_geometry`).
+The layout of a primitive row is :mod:`rnnctl.obstacles.primitive`'s. Each kind's module
+defines its signed distance next to its class (``distance(prim, cx, cy, cz, px, py, pz)``
+with c the primitive's reference point at t); :func:`proximity` dispatches on the kind code
+of column 0. EXTERNAL primitives (convex meshes, point-cloud slots) have no compiled
+distance: their rows' geometry is filled in before the compiled assembly, each tick, by the
+obstacle itself (:meth:`rnnctl.obstacles.Obstacle.external_geometry`).
 
 2-D obstacles (the planar arm) use the first two coordinates of each vector.
 """
@@ -38,14 +22,20 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-#: Kind codes of primitives.
-POINT, SPHERE, CYLINDER, BOX, CAPSULE, EXTERNAL = 0, 1, 2, 3, 4, 5
+from rnnctl.obstacles import box, cylinder, point_set, sphere
+from rnnctl.obstacles.obstacle import set_dispatch
+from rnnctl.obstacles.primitive import EXTERNAL, MARGIN_COLUMN, WIDTH
+
+#: Kind codes of the compiled primitives (column 0), and EXTERNAL.
+POINT, SPHERE, CYLINDER, BOX, CAPSULE = (
+    point_set.CODE,
+    sphere.CODE,
+    cylinder.CODE,
+    box.BOX_CODE,
+    box.CAPSULE_CODE,
+)
 KINDS = {"point": POINT, "sphere": SPHERE, "cylinder": CYLINDER, "box": BOX, "capsule": CAPSULE}
-#: Floats per primitive row.
-WIDTH = 26
-#: Column of the margin added to d (see the layout above).
-MARGIN_COLUMN = 25
-_TINY = 1e-12
+__all__ = ["BOX", "CAPSULE", "CYLINDER", "EXTERNAL", "KINDS", "MARGIN_COLUMN", "POINT", "SPHERE", "WIDTH"]
 
 
 @njit(cache=True)
@@ -62,89 +52,39 @@ def proximity(prim, px, py, pz, t):
     Returns:
         (distance, nx, ny, nz, wx, wy, wz): the signed distance (negative inside a solid),
         the unit gradient n of the distance at A and the nearest obstacle point O = A − d·n.
-        The obstacle's velocity at O is the primitive's, ``prim[4:7]``.
+        The obstacle's velocity at O is the primitive's, ``prim[4:7]``; an unknown or
+        EXTERNAL code gives +inf (no row).
     """
     kind = int(prim[0])
     dt = t - prim[7]
     cx, cy, cz = prim[1] + prim[4] * dt, prim[2] + prim[5] * dt, prim[3] + prim[6] * dt
+    if kind == POINT:
+        return point_set.distance(prim, cx, cy, cz, px, py, pz)
+    if kind == SPHERE:
+        return sphere.distance(prim, cx, cy, cz, px, py, pz)
     if kind == CYLINDER:
-        return _cylinder(prim, px - cx, py - cy, pz - cz, px, py, pz)
+        return cylinder.distance(prim, cx, cy, cz, px, py, pz)
     if kind == BOX:
-        return _box(prim, px - cx, py - cy, pz - cz, px, py, pz)
-    if kind == CAPSULE:  # nearest point of the segment c ± h·axis, then as a sphere
-        along = (px - cx) * prim[10] + (py - cy) * prim[11] + (pz - cz) * prim[12]
-        along = min(max(along, -prim[9]), prim[9])
-        cx, cy, cz = cx + along * prim[10], cy + along * prim[11], cz + along * prim[12]
-    elif kind != POINT and kind != SPHERE:
-        return np.inf, 0.0, 0.0, 0.0, px, py, pz
-    radius = 0.0 if kind == POINT else prim[8]
-    dx, dy, dz = px - cx, py - cy, pz - cz
-    norm = np.sqrt(dx * dx + dy * dy + dz * dz)
-    if norm > _TINY:
-        nx, ny, nz = dx / norm, dy / norm, dz / norm
-    else:
-        nx, ny, nz = 1.0, 0.0, 0.0
-    return norm - radius, nx, ny, nz, cx + radius * nx, cy + radius * ny, cz + radius * nz
+        return box.box_distance(prim, cx, cy, cz, px, py, pz)
+    if kind == CAPSULE:
+        return box.capsule_distance(prim, cx, cy, cz, px, py, pz)
+    return np.inf, 0.0, 0.0, 0.0, px, py, pz
 
 
 @njit(cache=True)
-def _cylinder(prim, dx, dy, dz, px, py, pz):
-    """Solid cylinder with flat caps (3-D): side, cap or rim, whichever is nearest."""
-    ax, ay, az = prim[10], prim[11], prim[12]
-    h = dx * ax + dy * ay + dz * az
-    rx, ry, rz = dx - h * ax, dy - h * ay, dz - h * az
-    r = np.sqrt(rx * rx + ry * ry + rz * rz)
-    if r > _TINY:
-        ex, ey, ez = rx / r, ry / r, rz / r
-    else:
-        ex, ey, ez = prim[13], prim[14], prim[15]
-    sign_h = 1.0 if h >= 0.0 else -1.0
-    dr = r - prim[8]
-    dh = abs(h) - prim[9]
-    if dr > 0.0 and dh > 0.0:
-        dist = np.hypot(dr, dh)
-        nx = (dr * ex + dh * sign_h * ax) / dist
-        ny = (dr * ey + dh * sign_h * ay) / dist
-        nz = (dr * ez + dh * sign_h * az) / dist
-    elif dr >= dh:
-        dist, nx, ny, nz = dr, ex, ey, ez
-    else:
-        dist, nx, ny, nz = dh, sign_h * ax, sign_h * ay, sign_h * az
-    return dist, nx, ny, nz, px - dist * nx, py - dist * ny, pz - dist * nz
+def proximity_table(prims, points, t, dist, normal, witness, velocity):
+    """:func:`proximity` for every (point, primitive) pair."""
+    m = points.shape[1]
+    for i in range(points.shape[0]):
+        pz = points[i, 2] if m == 3 else 0.0
+        for j in range(prims.shape[0]):
+            d, nx, ny, nz, wx, wy, wz = proximity(prims[j], points[i, 0], points[i, 1], pz, t)
+            dist[i, j] = d
+            normal[i, j, 0], normal[i, j, 1] = nx, ny
+            witness[i, j, 0], witness[i, j, 1] = wx, wy
+            velocity[i, j, 0], velocity[i, j, 1] = prims[j, 4], prims[j, 5]
+            if m == 3:
+                normal[i, j, 2], witness[i, j, 2], velocity[i, j, 2] = nz, wz, prims[j, 6]
 
 
-@njit(cache=True)
-def _box(prim, dx, dy, dz, px, py, pz):
-    """Solid box (3-D) of half extents e, rotation R: distance outside, −depth inside."""
-    # local = Rᵀ (A − c); R column-major at 16: R[r, k] = prim[16 + 3k + r]
-    sq = 0.0
-    inside_max = -np.inf
-    axis = 0
-    o0 = o1 = o2 = 0.0
-    l_axis = 0.0
-    for k in range(3):
-        loc = prim[16 + 3 * k] * dx + prim[17 + 3 * k] * dy + prim[18 + 3 * k] * dz
-        q = abs(loc) - prim[13 + k]
-        o = max(q, 0.0) * (1.0 if loc >= 0.0 else -1.0)
-        sq += o * o
-        if k == 0:
-            o0 = o
-        elif k == 1:
-            o1 = o
-        else:
-            o2 = o
-        if q > inside_max:
-            inside_max, axis, l_axis = q, k, loc
-    if sq > 0.0:
-        dist = np.sqrt(sq)
-        o0, o1, o2 = o0 / dist, o1 / dist, o2 / dist
-    else:
-        dist = inside_max
-        s = 1.0 if l_axis >= 0.0 else -1.0
-        o0 = s if axis == 0 else 0.0
-        o1 = s if axis == 1 else 0.0
-        o2 = s if axis == 2 else 0.0
-    nx = prim[16] * o0 + prim[19] * o1 + prim[22] * o2
-    ny = prim[17] * o0 + prim[20] * o1 + prim[23] * o2
-    nz = prim[18] * o0 + prim[21] * o1 + prim[24] * o2
-    return dist, nx, ny, nz, px - dist * nx, py - dist * ny, pz - dist * nz
+set_dispatch(proximity_table)

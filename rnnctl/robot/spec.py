@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from rnnctl.exceptions import RobotModelError
-from rnnctl.reader import REQUIRED, TableReader
+from rnnctl.reader import REQUIRED, TableReader, field_default
 from rnnctl.robot.critical_points import CriticalPoint
 from rnnctl.robot.spheres import DEFAULT_MAX_RADIUS, DEFAULT_SPACING
 
@@ -145,8 +145,8 @@ def parse_spec(
     """
     r = TableReader(source, table, RobotSpecError)
     urdf = _file(r, "urdf", base, REQUIRED if urdf_required else None)
-    offset = r.vector("task_offset", [0.0, 0.0, 0.0], 3, "m")
-    axes = r.integers("task_axes", [0, 1, 2], (0, 1, 2))
+    offset = r.vector("task_offset", list(field_default(RobotSpec, "task_offset")), 3, "m")
+    axes = r.integers("task_axes", list(field_default(RobotSpec, "task_axes")), (0, 1, 2))
     if not axes or len(set(axes)) != len(axes):
         raise r.error("task_axes", f"expected distinct axes among 0, 1, 2, got {axes}")
     locked = r.strings("locked_joints", [])
@@ -166,7 +166,7 @@ def parse_spec(
         name=r.string("name", Path(source).stem),
         urdf=urdf,
         source=source,
-        description=r.string("description", ""),
+        description=r.string("description", field_default(RobotSpec, "description")),
         srdf=_file(r, "srdf", base),
         task_frame=r.string("task_frame", None),
         task_offset=tuple(offset),
@@ -175,8 +175,8 @@ def parse_spec(
         locked_positions=None if positions is None else tuple(positions),
         critical_points=points,
         extra_points=extra,
-        point_spacing=r.number("point_spacing", DEFAULT_SPACING, "m", positive=True),
-        max_radius=r.number("max_radius", DEFAULT_MAX_RADIUS, "m", positive=True),
+        point_spacing=r.number("point_spacing", field_default(RobotSpec, "point_spacing"), "m", positive=True),
+        max_radius=r.number("max_radius", field_default(RobotSpec, "max_radius"), "m", positive=True),
         home=_home(r),
     )
     r.finish()

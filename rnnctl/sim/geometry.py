@@ -10,7 +10,6 @@ from __future__ import annotations
 import numpy as np
 
 from rnnctl.exceptions import InvalidInput
-from rnnctl.obstacles.obstacle import placement
 from rnnctl.robot.distance import CollisionClearance
 
 
@@ -25,7 +24,8 @@ class GeometryMeter:
     def __init__(self, problem, exact: bool = True):
         self.problem = problem
         self.clearance = CollisionClearance(problem.robot, exact=exact)
-        self.geometries = [g for ob in problem.obstacles for g in ob.coal_geometries()]
+        # One (coal geometry, its obstacle) per primitive: each kind places its own shape.
+        self.geometries = [(g, ob) for ob in problem.obstacles for g in ob.coal_geometries()]
 
     @classmethod
     def for_controller(cls, controller, required: bool = False) -> GeometryMeter | None:
@@ -53,5 +53,5 @@ class GeometryMeter:
         """Distance [m] at configuration ``q`` and time ``t`` (negative: penetration)."""
         prims = self.problem.prims
         centers = self.problem.reference_points(t)
-        shapes = [(g, placement(prims[j], centers[j])) for j, g in enumerate(self.geometries)]
+        shapes = [(g, ob.coal_placement(prims[j], centers[j])) for j, (g, ob) in enumerate(self.geometries)]
         return self.clearance.distance(q, shapes).distance

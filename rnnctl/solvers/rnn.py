@@ -43,7 +43,7 @@ import numpy as np
 import qpsolvers
 import scipy.sparse as spa
 
-from rnnctl.budget import check_control_dt
+from rnnctl.budget import DEFAULT_CONTROL_DT, check_control_dt
 from rnnctl.exceptions import InvalidInput, SolverError
 from rnnctl.solvers import rnn_kernels as kernels
 from rnnctl.solvers.base import Solver
@@ -184,7 +184,7 @@ class RNN(Solver):
 
     name = "rnn"
 
-    def __init__(self, settings: RNNSettings | None = None, control_dt: float = 1e-3):
+    def __init__(self, settings: RNNSettings | None = None, control_dt: float = DEFAULT_CONTROL_DT):
         control_dt = check_control_dt(control_dt)
         self.settings = settings or RNNSettings()
         self.name = "rnn" if self.settings.variant == "newton" else f"rnn-{self.settings.variant}"

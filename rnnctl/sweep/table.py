@@ -1,8 +1,9 @@
 """The sweep's results: one Parquet row per (method, scene) run, in append-only chunk files.
 
 Why Parquet through pyarrow: typed columns (floats stay floats, ``None`` stays null), one
-small file per finished chunk written to a temporary name and renamed (``os.replace`` is
-atomic), so a crash or a SIGKILL leaves either a whole chunk or none; no pandas needed.
+small file per finished chunk written whole or not at all (:func:`rnnctl.atomic.atomic_file`:
+a temporary file beside it, then one rename), so a crash or a SIGKILL leaves either a whole
+chunk or none; no pandas needed.
 :meth:`ResultsTable.rows` reads every chunk back in one table; :meth:`finished` is the set of
 keys (method, robot, seed, duration) a rerun skips. Failures are rows too (``status`` is
 ``error`` or ``skipped`` with the exception's type and message).
@@ -10,12 +11,13 @@ keys (method, robot, seed, duration) a rerun skips. Failures are rows too (``sta
 
 from __future__ import annotations
 
-import os
 import uuid
 from pathlib import Path
 
 import pyarrow as pa
 import pyarrow.parquet as pq
+
+from rnnctl.atomic import atomic_file
 
 #: The key of a run: a rerun skips the keys already in the table.
 KEY = ("method", "robot", "seed", "duration")
@@ -85,11 +87,8 @@ class ResultsTable:
         self.chunks.mkdir(parents=True, exist_ok=True)
         table = pa.Table.from_pylist([{k: r.get(k) for k in SCHEMA.names} for r in rows], schema=SCHEMA)
         name = f"part-{uuid.uuid4().hex}.parquet"
-        tmp = self.chunks / f".{name}.tmp"
-        pq.write_table(table, tmp)
-        with open(tmp, "rb") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, self.chunks / name)
+        with atomic_file(self.chunks / name, "wb") as f:
+            pq.write_table(table, f)
         return self.chunks / name
 
     def rows(self) -> pa.Table:

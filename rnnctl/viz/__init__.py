@@ -9,10 +9,11 @@ from __future__ import annotations
 import importlib
 
 _LAZY = {
-    "RunFolder": "rnnctl.viz.run_folder",
-    "load_run": "rnnctl.viz.run_folder",
-    "write_scenario_copy": "rnnctl.viz.run_folder",
+    "RunFolder": "rnnctl.sim.run_folder",
+    "load_run": "rnnctl.sim.run_folder",
+    "write_scenario_copy": "rnnctl.sim.run_folder",
     "plot_run": "rnnctl.viz.figures",
+    "write_figures": "rnnctl.viz.figures",
     "plot_3d": "rnnctl.viz.figures3d",
     "write_replay": "rnnctl.viz.replay",
     "write_animation": "rnnctl.viz.animation",

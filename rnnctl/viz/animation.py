@@ -12,7 +12,6 @@ so 10 fps keeps real time exact), every frame on the first frame's palette
 from __future__ import annotations
 
 import io
-import os
 import shutil
 from pathlib import Path
 
@@ -24,8 +23,9 @@ import numpy as np  # noqa: E402
 from matplotlib import animation as mpl_animation  # noqa: E402
 from matplotlib.artist import Artist  # noqa: E402
 
+from rnnctl.atomic import atomic_path  # noqa: E402
 from rnnctl.exceptions import InvalidInput, ToolNotFound  # noqa: E402
-from rnnctl.viz.figures3d import draw_obstacle, equal_axes, obstacle_extent  # noqa: E402
+from rnnctl.viz.figures3d import draw_obstacle, equal_axes, obstacle_extent, view_box  # noqa: E402
 from rnnctl.viz.snapshots import (  # noqa: E402
     WORST_COLOUR,
     ObstacleArtists,
@@ -45,6 +45,14 @@ def frame_ticks(t: np.ndarray, speed: float, fps: float) -> np.ndarray:
     dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
     times = np.arange(0.0, float(t[-1]) + 1e-9, speed / fps)
     return np.unique(np.clip(np.round(times / dt).astype(int), 0, len(t) - 1))
+
+
+def _reach(ob, d: float) -> float:
+    """How far an obstacle's keep-out outline (task plane) reaches from its reference point [m]."""
+    outline = ob.outline(d, (0, 1))
+    if outline is None:
+        return d
+    return outline.radius if outline.radius is not None else float(np.abs(outline.polygon).max())
 
 
 def _planar_view(result, fig):
@@ -67,7 +75,7 @@ def _planar_view(result, fig):
     clock = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=9, family="monospace")
     chains = [arm_chain(robot, log.q[k])[:, :2] for k in range(0, len(log.t), 100)]
     every = np.vstack([log.x[:, :2], log.xd[:, :2], *chains, log.obstacle_points[:, :, :2].reshape(-1, 2)])
-    margin = 0.05 + d + max([getattr(ob, "radius", 0.0) for ob in result.scenario.obstacles], default=0.0)
+    margin = 0.05 + max([_reach(ob, d) for ob in result.scenario.obstacles], default=d)
     lo, hi = every.min(axis=0) - margin, every.max(axis=0) + margin
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
@@ -118,7 +126,7 @@ def _spatial_view(result, fig):
         [np.vstack([np.zeros(3), *robot.positions_3d(log.q[k])]) for k in range(0, len(log.t), 500)]
     )
     extent = np.vstack([chains, log.x, log.xd])
-    z_range = (float(extent[:, 2].min()) - 0.1, float(extent[:, 2].max()) + 0.1)
+    box = view_box(extent)
     b = log.obstacle_points.shape[1]
     moving = b and np.ptp(log.obstacle_points, axis=0).max() > 1e-9
     drawn: list = []
@@ -128,13 +136,13 @@ def _spatial_view(result, fig):
             artist.remove()
         before = set(ax.collections)
         for ob, cols in obstacle_columns(result.scenario):
-            draw_obstacle(ax, ob, log.obstacle_points[k, cols], d, z_range)
+            draw_obstacle(ax, ob, log.obstacle_points[k, cols], d, box)
         drawn[:] = [c for c in ax.collections if c not in before]
 
     if b:
         draw_obstacles(0)
     boxes = [
-        obstacle_extent(ob, log.obstacle_points[k, cols], d, z_range)
+        obstacle_extent(ob, log.obstacle_points[k, cols], d, box)
         for ob, cols in obstacle_columns(result.scenario)
         for k in (0, len(log.t) - 1)
     ]
@@ -276,14 +284,11 @@ def write_animation(result, path: str | Path, speed: float = 1.0) -> Path:
     fig.set_layout_engine(None)  # tight_layout leaves a placeholder engine: one more draw a frame
     update(0)
     freeze_background(fig, dynamic)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
     try:
-        with writer.saving(fig, str(tmp), dpi=DPI[fmt]):
+        with atomic_path(path) as tmp, writer.saving(fig, str(tmp), dpi=DPI[fmt]):
             for k in frame_ticks(result.trajectory.t, speed, FPS[fmt]):
                 update(int(k))
                 writer.grab_frame()
-        os.replace(tmp, path)
     finally:
         plt.close(fig)
-        tmp.unlink(missing_ok=True)
     return path

@@ -83,7 +83,7 @@ def write_extras(
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from rnnctl.viz.run_folder import load_run
+    from rnnctl.sim.run_folder import load_run
 
     run = load_run(args.run_dir)
     write_extras(args, run, run.path, html=True)

@@ -47,8 +47,8 @@ def compare_runs(run_dirs, out_file: str | Path) -> Path:
     import matplotlib.pyplot as plt
     import numpy as np
 
+    from rnnctl.sim.run_folder import load_run
     from rnnctl.viz.figures import INFEASIBLE_LABEL, save, shade_infeasible
-    from rnnctl.viz.run_folder import load_run
 
     runs = [load_run(p, with_scenario=False) for p in run_dirs]
     if not runs:

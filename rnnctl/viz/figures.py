@@ -112,6 +112,17 @@ def plot_run(result, out_dir: Path) -> list[Path]:
     return [save(fig, Path(out_dir) / name) for name, fig in build_figures(result).items()]
 
 
+def write_figures(result, out_dir: Path) -> list[Path]:
+    """Every figure of a run into ``out_dir``: :func:`plot_run`'s, and the 3-D ones of a 3-D run
+    (:func:`rnnctl.viz.figures3d.plot_3d`). The ``extras`` of :func:`rnnctl.sim.run_folder.write_run`."""
+    paths = plot_run(result, out_dir)
+    if result.robot.m == 3:
+        from rnnctl.viz.figures3d import plot_3d
+
+        paths += plot_3d(result, out_dir)
+    return paths
+
+
 def build_figures(result) -> dict:
     """The figures of :data:`FIGURES`, by file name (open matplotlib figures: save or close them)."""
     log, robot = result.trajectory, result.robot

@@ -16,11 +16,10 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
 from rnnctl.exceptions import InvalidInput  # noqa: E402
-from rnnctl.obstacles.cylinder import Cylinder  # noqa: E402
-from rnnctl.obstacles.sphere import Sphere  # noqa: E402
-from rnnctl.viz.geometry import align_z, cylinder_profile  # noqa: E402
+from rnnctl.viz.geometry import Ball, surface_points, view_around  # noqa: E402
 from rnnctl.viz.snapshots import OBSTACLE_COLOUR, WORST_COLOUR, nearest_pair, obstacle_columns, worst_tick  # noqa: E402
 
 #: Number of evenly spaced arm snapshots drawn in ``snapshots3d.png`` (plus the worst instant).
@@ -50,48 +49,62 @@ def sphere_grid(centre: np.ndarray, radius: float, n: int = 16) -> tuple[np.ndar
     )
 
 
-def revolved_grid(ob: Cylinder, centre: np.ndarray, offset: float, z_clip=None, n: int = 40):
-    """Surface grid of a cylinder (offset 0) or its keep-out surface, optionally clipped in z."""
-    profile = cylinder_profile(ob.radius, ob.height, offset)
-    if z_clip is not None and abs(ob.axis[2]) > 0.99:  # a tall upright cylinder: the part in view
-        up = np.sign(ob.axis[2])
-        h = np.clip(profile[:, 1] * up, z_clip[0] - centre[2], z_clip[1] - centre[2])
-        # Where the view box cuts the side, leave the tube open: no false cap at the cut.
-        cut = ~np.isclose(h, profile[:, 1] * up) & (profile[:, 0] < profile[:, 0].max() - 1e-12)
-        profile = np.column_stack([profile[:, 0], h * up])[~cut]
-    phi = np.linspace(0, 2 * np.pi, n)
-    local = np.stack(
-        [profile[:, :1] * np.cos(phi), profile[:, :1] * np.sin(phi), np.repeat(profile[:, 1:], n, axis=1)]
-    )
-    world = np.einsum("ij,jkl->ikl", align_z(ob.axis), local) + centre[:, None, None]
-    return world[0], world[1], world[2]
+def _polygons(mesh, rotation: np.ndarray, ref: np.ndarray) -> list[np.ndarray]:
+    """The faces of a mesh placed at ``ref``, turned by ``rotation``: one (k, 3) array each."""
+    world = mesh.vertices @ np.asarray(rotation).T + ref
+    return [world[f] for f in mesh.faces]
 
 
-def draw_obstacle(ax, ob, centre_or_points: np.ndarray, d: float, z_clip=None) -> None:
-    """Draw an obstacle's body (surface) and its keep-out surface at ``d`` (wireframe)."""
+def _draw_surface(ax, surface, rotation, ref, wire: bool, n: int = 16) -> None:
+    """A body (translucent surface) or a keep-out surface (wireframe) at ``ref``."""
     style = dict(color=OBSTACLE_COLOUR, lw=0.5, alpha=0.5)
-    if isinstance(ob, Sphere):
-        c = centre_or_points[0]
-        ax.plot_surface(*sphere_grid(c, ob.radius), color=OBSTACLE_COLOUR, alpha=0.35, linewidth=0)
-        ax.plot_wireframe(*sphere_grid(c, ob.radius + d), **style)
-    elif isinstance(ob, Cylinder):
-        c = centre_or_points[0]
-        ax.plot_surface(*revolved_grid(ob, c, 0.0, z_clip), color=OBSTACLE_COLOUR, alpha=0.35, linewidth=0)
-        ax.plot_wireframe(*revolved_grid(ob, c, d, z_clip), rstride=1, cstride=2, **style)
+    if isinstance(surface, Ball):
+        grid = sphere_grid(ref, surface.radius, n)
+        if wire:
+            ax.plot_wireframe(*grid, **style)
+        else:
+            ax.plot_surface(*grid, color=OBSTACLE_COLOUR, alpha=0.35, linewidth=0)
+        return
+    faces = _polygons(surface, rotation, ref)
+    if wire:
+        ax.add_collection3d(Poly3DCollection(faces, facecolors="none", edgecolors=OBSTACLE_COLOUR, **style))
     else:
-        pts = centre_or_points
-        ax.scatter(pts[:, 0], pts[:, 1], pts[:, 2], color=OBSTACLE_COLOUR, marker="x", s=40)
-        for p in pts:
-            ax.plot_wireframe(*sphere_grid(p, d, 10), **style)
+        ax.add_collection3d(
+            Poly3DCollection(faces, facecolors=OBSTACLE_COLOUR, edgecolors="none", alpha=0.35)
+        )
 
 
-def obstacle_extent(ob, refs: np.ndarray, d: float, z_clip) -> np.ndarray:
-    """Corners (k, 3) of a box around an obstacle's keep-out surface (z clipped for upright cylinders)."""
-    if isinstance(ob, Cylinder):
-        x, y, z = revolved_grid(ob, refs[0], d, z_clip, n=12)
-        return np.column_stack([x.ravel(), y.ravel(), z.ravel()])
-    reach = d + (ob.radius if isinstance(ob, Sphere) else 0.0)
-    return np.vstack([refs - reach, refs + reach])
+def draw_obstacle(ax, ob, centre_or_points: np.ndarray, d: float, view_box=None) -> None:
+    """Draw an obstacle's body (surface; a cross for a point) and its keep-out surface at ``d``
+    (wireframe) at each of its reference points ``centre_or_points`` (k, 3).
+
+    ``view_box`` (lo (3,), hi (3,)) [m], world: what is worth drawing of a large obstacle.
+    """
+    rotation = ob.frame_rotation
+    for ref in centre_or_points:
+        view = None if view_box is None else view_around(*view_box, ref)
+        body, keep = ob.surface(0.0, view), ob.surface(d, view)
+        if body is None:
+            ax.scatter(*ref, color=OBSTACLE_COLOUR, marker="x", s=40)
+        else:
+            _draw_surface(ax, body, rotation, ref, wire=False)
+        if keep is not None:
+            _draw_surface(ax, keep, rotation, ref, wire=True, n=10 if body is None else 16)
+
+
+def obstacle_extent(ob, refs: np.ndarray, d: float, view_box=None) -> np.ndarray:
+    """Points (k, 3) that bound an obstacle's keep-out surface (cut to ``view_box``)."""
+    out = []
+    for ref in refs:
+        view = None if view_box is None else view_around(*view_box, ref)
+        out.append(surface_points(ob.surface(d, view), ob.frame_rotation, ref))
+    return np.vstack(out)
+
+
+def view_box(points: np.ndarray, margin: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+    """The world box (lo, hi) [m] around ``points`` (k, 3) and ``margin`` more: where a large
+    obstacle (a tall column, a plane) is worth drawing."""
+    return points.min(axis=0) - margin, points.max(axis=0) + margin
 
 
 def _save(fig, path: Path) -> Path:
@@ -149,10 +162,10 @@ def build_figures_3d(result) -> dict:
         extent.append(chain)
     ax.plot(*traj.xd.T, "k--", lw=1, label="desired path")
     arm = np.vstack(extent)
-    z_range = (float(arm[:, 2].min()) - 0.1, float(arm[:, 2].max()) + 0.1)
+    box = view_box(arm)
     for ob, cols in obstacle_columns(scenario):
-        draw_obstacle(ax, ob, traj.obstacle_points[worst, cols], d, z_range)
-        extent.append(obstacle_extent(ob, traj.obstacle_points[worst, cols], d, z_range))
+        draw_obstacle(ax, ob, traj.obstacle_points[worst, cols], d, box)
+        extent.append(obstacle_extent(ob, traj.obstacle_points[worst, cols], d, box))
     p = nearest_pair(traj, worst)
     if p is not None:
         joints, tip = robot.positions_3d(traj.q[worst])

@@ -12,7 +12,6 @@ them. meshcat's animation panel (top right) plays, pauses and scrubs.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import meshcat
@@ -24,7 +23,9 @@ import umsgpack
 from meshcat.commands import SetAnimation
 from pinocchio.visualize import MeshcatVisualizer
 
+from rnnctl.atomic import atomic_write
 from rnnctl.viz import replay_scene as rs
+from rnnctl.viz.geometry import view_around
 from rnnctl.viz.scene import SceneRecorder
 from rnnctl.viz.snapshots import obstacle_columns, pair_names
 
@@ -161,13 +162,17 @@ def _critical_points(vis, tracks: _Tracks, robot, points: np.ndarray, nearest_po
             tracks.add(node + "/nearest", "visible", "bool", nearest_point == i)
 
 
-def _obstacles(vis, tracks: _Tracks, scenario, refs: np.ndarray, d: float, normal: int | None) -> None:
-    """Every obstacle (point or shape) at its reference points ``refs`` (K, b, 3), per key frame."""
+def _obstacles(
+    vis, tracks: _Tracks, scenario, refs: np.ndarray, d: float, normal: int | None, around: np.ndarray
+) -> None:
+    """Every obstacle (point or shape) at its reference points ``refs`` (K, b, 3), per key frame;
+    a large obstacle is drawn where it is near ``around`` (k, 3) [m], the robot's reach."""
+    lo, hi = around.min(axis=0) - 0.3, around.max(axis=0) + 0.3
     for ob, cols in obstacle_columns(scenario):
         for c in cols:
             node = f"/meshcat/obstacles/O{c + 1}"
             pose = np.eye(4)
-            pose[:3, :3] = rs.add_obstacle(vis, node, ob, d, normal)
+            pose[:3, :3] = rs.add_obstacle(vis, node, ob, d, normal, view_around(lo, hi, refs[0, c]))
             pose[:3, 3] = refs[0, c]
             vis[node].set_transform(pose)
             tracks.add(node, "position", "vector3", refs[:, c])
@@ -209,7 +214,8 @@ def write_replay(result, path: str | Path, fps: float = REPLAY_FPS) -> Path:
     b = traj.obstacle_points.shape[1]
     nearest = np.argmin(traj.clearance[keys], axis=1) if b else None
     _critical_points(vis, tracks, robot, points, None if nearest is None else nearest // b)
-    _obstacles(vis, tracks, result.scenario, lift(traj.obstacle_points[keys]), d, lift.normal)
+    around = np.vstack([points.reshape(-1, 3), lift(traj.x)])
+    _obstacles(vis, tracks, result.scenario, lift(traj.obstacle_points[keys]), d, lift.normal, around)
     if b:
         frames = np.arange(len(keys))
         _nearest_pair(vis, tracks, points[frames, nearest // b], lift(traj.witness_points[keys, nearest]))
@@ -234,8 +240,4 @@ def write_replay(result, path: str | Path, fps: float = REPLAY_FPS) -> Path:
     }
     title = f"{result.scenario.name} — {result.metrics.get('solver', '')}"
     legend = rs.legend_html(bool(robot.radii.max() == 0), d, source)
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(recorder.html(title, info, legend))
-    os.replace(tmp, path)
-    return path
+    return atomic_write(path, recorder.html(title, info, legend))

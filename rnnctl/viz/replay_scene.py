@@ -13,9 +13,7 @@ import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
 
-from rnnctl.obstacles.cylinder import Cylinder
-from rnnctl.obstacles.sphere import Sphere
-from rnnctl.viz.geometry import align_z, cylinder_profile, lathe
+from rnnctl.viz.geometry import Ball, align_z
 
 #: Colours (RGB in [0, 1]) of the replay; the browser test looks for ROBOT.
 ROBOT = (0.95, 0.5, 0.05)
@@ -49,18 +47,23 @@ def material(rgb, opacity: float = 1.0) -> mg.MeshPhongMaterial:
     return mg.MeshPhongMaterial(color=hex_colour(rgb), opacity=opacity, transparent=opacity < 1)
 
 
-class LatheGeometry(mg.TriangularMeshGeometry):
-    """A surface of revolution about the local z axis, with its normals (for shading)."""
+class MeshGeometry(mg.TriangularMeshGeometry):
+    """A :class:`~rnnctl.obstacles.surfaces.Mesh`, with its normals where it has them (shading)."""
 
-    def __init__(self, profile: np.ndarray, segments: int = 64):
-        vertices, faces, normals = lathe(profile, segments)
-        super().__init__(vertices, faces)
-        self.normals = np.asarray(normals, dtype=np.float32)
+    def __init__(self, mesh):
+        super().__init__(mesh.vertices, mesh.triangles())
+        self.normals = None if mesh.normals is None else np.asarray(mesh.normals, dtype=np.float32)
 
     def lower(self, object_data):
         data = super().lower(object_data)
-        data["data"]["attributes"]["normal"] = mg.pack_numpy_array(self.normals.T)
+        if self.normals is not None:
+            data["data"]["attributes"]["normal"] = mg.pack_numpy_array(self.normals.T)
         return data
+
+
+def geometry(surface) -> mg.Geometry:
+    """meshcat's geometry of a drawing primitive: a sphere for a :class:`Ball`, else the mesh."""
+    return mg.Sphere(surface.radius) if isinstance(surface, Ball) else MeshGeometry(surface)
 
 
 def link_geometry(robot) -> pin.GeometryModel:
@@ -115,37 +118,41 @@ def keep_out_disk(radius: float, normal_axis: int) -> tuple[mg.Geometry, np.ndar
     return mg.Cylinder(0.002, radius), rot
 
 
-def add_obstacle(vis, path: str, obstacle, d: float, planar_normal: int | None) -> np.ndarray:
-    """Add one obstacle point or shape under ``path``; return its fixed rotation (3, 3).
+def add_obstacle(vis, path: str, obstacle, d: float, planar_normal: int | None, view=None) -> np.ndarray:
+    """Add one obstacle (or one of its points) under ``path``; return its fixed rotation (3, 3).
+
+    The body and the keep-out surface at distance d are the kind's
+    (:meth:`~rnnctl.obstacles.Obstacle.surface`); a body of no size (a point) is a marker,
+    and its keep-out a flat disk in a planar task.
 
     Args:
         vis: A meshcat visualizer (or recorder-backed one).
         path: Node of this obstacle; its transform is then the obstacle's pose.
-        obstacle: ``PointSet`` (one node per point: pass each), :class:`Sphere` or :class:`Cylinder`.
+        obstacle: Any obstacle (a point set or a cloud: one node per point, pass each).
         d: Safety distance [m] (the keep-out surface's offset).
         planar_normal: World axis normal to the task plane for a planar task (keep-out
             drawn as a disk), or None in 3-D.
+        view: What is worth drawing of an unbounded obstacle (relative to its reference point);
+            a bounded one is drawn whole (the replay can be turned and zoomed).
     """
     node = vis[path]
-    rotation = np.eye(3)
-    if isinstance(obstacle, Sphere):
-        node["body"].set_object(mg.Sphere(obstacle.radius), material(OBSTACLE, 0.85))
-        node["keepout"].set_object(mg.Sphere(obstacle.radius + d), material(OBSTACLE, KEEP_OUT_OPACITY))
-    elif isinstance(obstacle, Cylinder):
-        rotation = align_z(obstacle.axis)
-        body = cylinder_profile(obstacle.radius, obstacle.height, 0.0)
-        node["body"].set_object(LatheGeometry(body), material(OBSTACLE, 0.85))
-        keep = cylinder_profile(obstacle.radius, obstacle.height, d)
-        node["keepout"].set_object(LatheGeometry(keep), material(OBSTACLE, KEEP_OUT_OPACITY))
+    view = None if obstacle.bounded else view
+    body, keep = obstacle.surface(0.0, view), obstacle.surface(d, view)
+    if body is not None:
+        node["body"].set_object(geometry(body), material(OBSTACLE, 0.85))
+        if d > 0:
+            node["keepout"].set_object(geometry(keep), material(OBSTACLE, KEEP_OUT_OPACITY))
+        return obstacle.frame_rotation
+    node["body"].set_object(mg.Sphere(MARKER_RADIUS), material(OBSTACLE))
+    if keep is None:  # d = 0: no keep-out surface
+        pass
+    elif planar_normal is None:
+        node["keepout"].set_object(geometry(keep), material(OBSTACLE, KEEP_OUT_OPACITY))
     else:
-        node["body"].set_object(mg.Sphere(MARKER_RADIUS), material(OBSTACLE))
-        if planar_normal is None:
-            node["keepout"].set_object(mg.Sphere(d), material(OBSTACLE, KEEP_OUT_OPACITY))
-        else:
-            disk, rot = keep_out_disk(d, planar_normal)
-            node["keepout"].set_object(disk, material(OBSTACLE, 2 * KEEP_OUT_OPACITY))
-            node["keepout"].set_transform(rot)
-    return rotation
+        disk, rot = keep_out_disk(d, planar_normal)
+        node["keepout"].set_object(disk, material(OBSTACLE, 2 * KEEP_OUT_OPACITY))
+        node["keepout"].set_transform(rot)
+    return np.eye(3)
 
 
 def add_line(vis, path: str, points: np.ndarray, rgb) -> None:

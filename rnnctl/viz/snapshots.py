@@ -18,7 +18,8 @@ import numpy as np  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Circle, Patch, Polygon  # noqa: E402
 
-from rnnctl.viz.geometry import Outline, outlines  # noqa: E402
+from rnnctl.obstacles import DEFAULT_KIND  # noqa: E402
+from rnnctl.viz.geometry import Outline, outlines, view_around  # noqa: E402
 
 OBSTACLE_COLOUR = "tab:red"
 WORST_COLOUR = "crimson"
@@ -56,6 +57,13 @@ def worst_tick(traj) -> int:
     return int(np.argmin(traj.clearance.min(axis=1))) if traj.clearance.shape[1] else 0
 
 
+def _lift3(p: np.ndarray) -> np.ndarray:
+    """A 2-D or 3-D point as 3 numbers (z = 0 for the task plane)."""
+    out = np.zeros(3)
+    out[: p.shape[0]] = p
+    return out
+
+
 def _outline_patch(outline: Outline, centre: np.ndarray, **style):
     if outline.radius is not None:
         return Circle(tuple(centre), outline.radius, **style)
@@ -69,11 +77,12 @@ class ObstacleArtists:
     ``obstacle_points`` (a point has no body patch: a cross marks it).
     """
 
-    def __init__(self, ax, scenario, d: float, refs: np.ndarray):
+    def __init__(self, ax, scenario, d: float, refs: np.ndarray, box=None):
         self.items: list[tuple[object, Outline | None]] = []
         for ob, cols in obstacle_columns(scenario):
-            body, keep = outlines(ob, d, (0, 1))
             for c in cols:
+                view = None if box is None else view_around(*box, _lift3(refs[c]))
+                body, keep = outlines(ob, d, (0, 1), view)
                 centre = refs[c, :2]
                 if body is None:
                     (marker,) = ax.plot(*centre, "x", color=OBSTACLE_COLOUR, ms=7, mew=1.5, zorder=4)
@@ -104,18 +113,15 @@ class ObstacleArtists:
 def legend_handles(result, at: float | None = None) -> list:
     """Legend entries for obstacles and keep-out outlines (with their sizes), drawn at time ``at`` [s]."""
     d = float(result.metrics["safety_distance_m"])
-    shapes = sorted({type(ob).__name__ for ob in result.scenario.obstacles})
+    shapes = {ob.kind: ob.surface(0.0) is None for ob in result.scenario.obstacles}
     when = "" if at is None else f" at t = {at:.2f} s"
     handles = []
-    for name in shapes:
-        if name == "PointSet":
-            handles.append(
-                Line2D([], [], color=OBSTACLE_COLOUR, marker="x", ls="", label="obstacle point" + when)
-            )
+    for kind, point in sorted(shapes.items()):
+        if point:
+            label = ("obstacle point" if kind == DEFAULT_KIND else f"{kind} point") + when
+            handles.append(Line2D([], [], color=OBSTACLE_COLOUR, marker="x", ls="", label=label))
         else:
-            handles.append(
-                Patch(fc=OBSTACLE_COLOUR, alpha=0.45, label=f"{name.lower()} (radius R, true size){when}")
-            )
+            handles.append(Patch(fc=OBSTACLE_COLOUR, alpha=0.45, label=f"{kind} (true size){when}"))
     if shapes:
         handles.append(Line2D([], [], color=OBSTACLE_COLOUR, ls="--", label=f"keep-out at d = {d:g} m"))
     return handles
@@ -161,7 +167,10 @@ def plot_snapshots(result, title: str, every: float = 0.5):
     b = log.obstacle_points.shape[1]
     if b:
         k = worst_tick(log)
-        ObstacleArtists(ax, result.scenario, d, log.obstacle_points[k])
+        reach = np.vstack([arm_chain(robot, log.q[i]) for i in idx] + [log.x, log.xd])
+        box = (np.r_[reach.min(axis=0), [0.0] * (3 - reach.shape[1])] - 0.1,
+               np.r_[reach.max(axis=0), [0.0] * (3 - reach.shape[1])] + 0.1)  # fmt: skip
+        ObstacleArtists(ax, result.scenario, d, log.obstacle_points[k], box)
         refs = log.obstacle_points[:, :, :2]
         if np.ptp(refs, axis=0).max() > 1e-9:  # moving obstacles: their paths
             for c in range(b):

@@ -1,30 +1,127 @@
-"""A run folder read back: metrics, trajectory, and the scenario copy that makes it replayable.
+"""A run folder, written and read back in one place: ``metrics.json``, ``trajectory.npz``,
+``scenario.toml`` (the scenario file as run, which makes the folder replayable).
 
-``rnnctl simulate`` writes ``metrics.json`` and ``trajectory.npz``; :func:`write_scenario_copy`
-adds ``scenario.toml`` (the scenario file as run), so that ``rnnctl replay OUT_DIR`` can
-rebuild the robot and the obstacle shapes without the original file.
+A run folder is staged beside its target and swapped in whole
+(:class:`rnnctl.atomic.StagedFolder`): a failed, interrupted or killed run leaves the
+previous folder as it was, and a run never mixes with an earlier run's files. An existing
+folder is replaced only if it is an rnnctl run folder (:func:`is_run_folder`).
+
+The figures of a run are drawn by :mod:`rnnctl.viz` (above this layer) into the staged
+folder: :func:`write_run_files` takes them as ``extras``
+(:func:`rnnctl.viz.figures.write_figures`), so nothing here imports the viewers, and
+``rnnctl replay`` and ``rnnctl.viz.compare`` read folders back with :func:`load_run`.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import re
 import tomllib
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
 
+from rnnctl.atomic import StagedFolder, atomic_write
 from rnnctl.exceptions import RunFolderError
 from rnnctl.robot.robot import Robot
 from rnnctl.scenario import Scenario, load_scenario
 from rnnctl.sim.simulator import Trajectory
 
+#: The file whose presence marks a complete run folder; written last.
+METRICS_FILE = "metrics.json"
+TRAJECTORY_FILE = "trajectory.npz"
 #: The scenario copy in a run folder.
 SCENARIO_FILE = "scenario.toml"
 # Trajectory arrays that are empty when not measured (no pose task, no collision geometry).
 OPTIONAL_ARRAYS = ("orientation_error", "geometry_clearance", "stopped", "clipped")
+#: What draws a run's extra files (its figures) into a folder: ``extras(result, folder)``.
+Extras = Callable[[object, Path], object]
+
+
+def _jsonable(value):
+    """``value`` with numpy scalars as Python numbers and non-finite floats as ``None``.
+
+    JSON has no inf or NaN: a value that is undefined (no steady window) or infinite (the
+    clearance of a run without obstacles) is written as ``null``.
+    """
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, np.generic):
+        return _jsonable(value.item())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def metrics_json(metrics: dict) -> str:
+    """The text of ``metrics.json`` (strict JSON: no NaN or Infinity tokens)."""
+    return json.dumps(_jsonable(metrics), indent=2, allow_nan=False) + "\n"
+
+
+def is_run_folder(path: str | Path) -> bool:
+    """Whether ``path`` holds an rnnctl run: a ``metrics.json`` object naming scenario and solver."""
+    f = Path(path) / METRICS_FILE
+    try:
+        if not f.is_file() or f.stat().st_size > 1 << 20:
+            return False
+        data = json.loads(f.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(data, dict) and "scenario" in data and "solver" in data
+
+
+def open_run_folder(out_dir: str | Path) -> StagedFolder:
+    """Check ``out_dir`` and create the staging folder a run is written into.
+
+    Call this before the simulation, so a bad ``out_dir`` fails before any work is done;
+    write with :func:`write_run_files` into ``stage.path``, then ``stage.commit()`` (or
+    use the stage as a context manager).
+
+    Raises:
+        OutputError: ``out_dir`` is a file, a non-empty folder that is not a run folder,
+            or its parent cannot be created or written.
+    """
+    return StagedFolder(out_dir, replaceable=is_run_folder, what="an rnnctl run folder (no metrics.json)")
+
+
+def write_run_files(result, folder: str | Path, extras: Extras | None = None) -> list[str]:
+    """Write ``result``'s files into ``folder`` (a staging folder); return their names.
+
+    ``extras(result, folder)`` (the figures: :func:`rnnctl.viz.figures.write_figures`) runs
+    before ``metrics.json``, which is written last.
+    """
+    folder = Path(folder)
+    np.savez_compressed(folder / TRAJECTORY_FILE, **result.trajectory.arrays())
+    write_scenario_copy(result.scenario, folder)  # a replayable folder: read back by `rnnctl replay`
+    if extras is not None:
+        extras(result, folder)
+    atomic_write(folder / METRICS_FILE, metrics_json(result.metrics.to_dict()))
+    return sorted(p.name for p in folder.iterdir())
+
+
+def write_run(result, out_dir: str | Path, extras: Extras | None = None) -> list[Path]:
+    """Write ``result`` into ``out_dir``, replacing a previous run there whole.
+
+    Returns:
+        The files written, inside ``out_dir``.
+
+    Raises:
+        OutputError: ``out_dir`` cannot be written or must not be replaced.
+    """
+    with open_run_folder(out_dir) as stage:
+        names = write_run_files(result, stage.path, extras)
+    return [Path(out_dir) / n for n in names]
+
+
+# -- reading a run folder back -------------------------------------------------------------------
 
 
 @dataclass
@@ -71,9 +168,7 @@ def write_scenario_copy(scenario: Scenario, folder: str | Path) -> Path | None:
         rewritten = _robot_line(text, absolute)
         if tomllib.loads(rewritten).get("robot") == absolute:
             text = rewritten
-    out = Path(folder) / SCENARIO_FILE
-    out.write_text(text)
-    return out
+    return atomic_write(Path(folder) / SCENARIO_FILE, text)
 
 
 def _read_metrics(folder: Path) -> dict:

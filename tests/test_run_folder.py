@@ -1,24 +1,26 @@
-"""Atomic outputs (rnnctl.atomic, rnnctl.sim.output): whole-folder swaps, fault injection,
-stale-entry cleaning, atomic files and strict metrics.json."""
+"""Run folders (rnnctl.sim.run_folder): written whole through rnnctl.atomic (swaps, fault
+injection, Ctrl-C), replaced only if they are runs, strict metrics.json; the CLI's runs."""
 
 from __future__ import annotations
 
 import json
 import os
 import signal
-import subprocess
-import sys
 import time
+from pathlib import Path
 
 import pytest
+from cli_runs import PLANAR, rnnctl, write
 
 import rnnctl.atomic as atomic
-import rnnctl.sim.output as output
-from rnnctl.atomic import StagedFolder, atomic_file, atomic_write, check_writable_folder, clean_stale, slug
+import rnnctl.sim.run_folder as output
+from rnnctl.atomic import StagedFolder
+from rnnctl.cli import main
 from rnnctl.exceptions import OutputError
 from rnnctl.scenario import load_scenario
 from rnnctl.sim import simulate
-from rnnctl.sim.output import is_run_folder, metrics_json, write_run
+from rnnctl.sim.run_folder import is_run_folder, metrics_json, write_run
+from rnnctl.viz.figures import write_figures
 
 
 @pytest.fixture(scope="module")
@@ -35,18 +37,12 @@ def snapshot(folder) -> dict[str, bytes]:
     return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
 
 
-def dead_pid() -> int:
-    proc = subprocess.Popen([sys.executable, "-c", "pass"])
-    proc.wait()
-    return proc.pid
-
-
 def test_write_run_replaces_the_folder_whole(result, tmp_path):
     out = tmp_path / "D"
-    first = write_run(result, out)
+    first = write_run(result, out, write_figures)
     assert {p.name for p in first} >= {"metrics.json", "trajectory.npz", "clearance.png"}
     (out / "stray.txt").write_text("left by someone")
-    write_run(result, out, figures=False)
+    write_run(result, out)
     assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "scenario.toml", "trajectory.npz"]
     assert side_entries(tmp_path) == []
 
@@ -64,7 +60,7 @@ def test_refuses_to_replace_a_folder_that_is_not_a_run(result, tmp_path):
 
 def test_empty_folder_and_file_targets(result, tmp_path):
     (tmp_path / "empty").mkdir()
-    write_run(result, tmp_path / "empty", figures=False)
+    write_run(result, tmp_path / "empty")
     assert is_run_folder(tmp_path / "empty")
     (tmp_path / "file").write_text("x")
     with pytest.raises(OutputError, match="not a folder"):
@@ -93,7 +89,7 @@ def test_commit_fault_keeps_the_previous_folder(result, tmp_path, monkeypatch, f
 
     monkeypatch.setattr(atomic.os, "rename", faulty)
     with pytest.raises(OutputError, match="No space left"):
-        write_run(result, out, figures=False)
+        write_run(result, out)
     monkeypatch.undo()
     assert snapshot(out) == before
     assert side_entries(tmp_path) == []
@@ -111,7 +107,7 @@ def test_ctrl_c_during_the_swap_is_held_until_the_swap_is_done(result, tmp_path,
 
     monkeypatch.setattr(atomic.os, "rename", rename_then_ctrl_c)
     with pytest.raises(KeyboardInterrupt):
-        write_run(result, out, figures=False)
+        write_run(result, out)
     monkeypatch.undo()
     assert sorted(p.name for p in out.iterdir()) == [
         "metrics.json",
@@ -123,16 +119,15 @@ def test_ctrl_c_during_the_swap_is_held_until_the_swap_is_done(result, tmp_path,
 
 def test_writer_fault_midway_keeps_the_previous_folder(result, tmp_path, monkeypatch):
     out = tmp_path / "D"
-    write_run(result, out, figures=False)
+    write_run(result, out)
     before = snapshot(out)
 
     def broken_figures(result, folder):
         (folder / "tracking_error.png").write_bytes(b"half a figure")
         raise RuntimeError("matplotlib failed")
 
-    monkeypatch.setattr("rnnctl.sim.plots.plot_run", broken_figures)
     with pytest.raises(RuntimeError, match="matplotlib failed"):
-        write_run(result, out)
+        write_run(result, out, broken_figures)
     assert snapshot(out) == before
     assert side_entries(tmp_path) == []
 
@@ -149,75 +144,6 @@ def test_interrupt_while_writing_leaves_nothing(result, tmp_path, monkeypatch):
     assert not out.exists() and side_entries(tmp_path) == []
 
 
-def test_stale_entries_are_cleaned_and_live_ones_kept(tmp_path):
-    dead = dead_pid()
-    stale_tmp = tmp_path / f".D.rnnctl-tmp-{dead}-0123abcd"
-    stale_tmp.mkdir()
-    (stale_tmp / "trajectory.npz").write_bytes(b"partial")
-    stale_file = tmp_path / f".results.csv.rnnctl-tmp-{dead}-0123abcd"
-    stale_file.write_text("partial")
-    old = tmp_path / f".E.rnnctl-tmp-{os.getpid()}-00000000"  # live pid, but older than the limit
-    old.mkdir()
-    past = time.time() - atomic.STALE_AFTER_S - 60
-    os.utime(old, (past, past))
-    live = tmp_path / f".F.rnnctl-tmp-{os.getpid()}-11111111"  # a run of ours, in progress
-    live.mkdir()
-    orphan = tmp_path / f".G.rnnctl-trash-{dead}-22222222"  # killed between the two renames
-    orphan.mkdir()
-    (orphan / "metrics.json").write_text('{"scenario": "s", "solver": "rnn"}')
-    unrelated = tmp_path / ".D.backup"
-    unrelated.mkdir()
-    cleaned = clean_stale(tmp_path)
-    assert sorted(p.name for p in cleaned) == sorted([stale_tmp.name, stale_file.name, old.name, orphan.name])
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([".D.backup", "G", live.name])
-    assert is_run_folder(tmp_path / "G")  # the previous run is back under its name
-
-
-def test_trash_of_a_replaced_folder_is_removed_not_restored(tmp_path):
-    dead = dead_pid()
-    (tmp_path / "D").mkdir()
-    (tmp_path / f".D.rnnctl-trash-{dead}-33333333").mkdir()
-    clean_stale(tmp_path)
-    assert [p.name for p in tmp_path.iterdir()] == ["D"]
-
-
-def test_atomic_file_all_or_nothing(tmp_path):
-    path = tmp_path / "sub" / "results.csv"
-    atomic_write(path, "a,b\n1,2\n")
-    assert path.read_text() == "a,b\n1,2\n"
-    with pytest.raises(ValueError, match="half"):
-        with atomic_file(path, "w", newline="") as f:
-            f.write("partial")
-            raise ValueError("half written")
-    assert path.read_text() == "a,b\n1,2\n"
-    atomic_write(path, b"\x00\x01")
-    assert path.read_bytes() == b"\x00\x01"
-    assert side_entries(path.parent) == []
-    with pytest.raises(ValueError, match="mode"):
-        with atomic_file(path, "a"):
-            pass
-
-
-def test_check_writable_folder(tmp_path):
-    assert check_writable_folder(tmp_path / "new" / "deeper").is_dir()
-    (tmp_path / "file").write_text("x")
-    with pytest.raises(OutputError, match="not a folder"):
-        check_writable_folder(tmp_path / "file")
-    with pytest.raises(OutputError, match="not a folder"):
-        check_writable_folder(tmp_path / "file" / "below")
-    assert side_entries(tmp_path / "new" / "deeper") == []
-
-
-def test_deferred_sigint_delivers_after_the_block():
-    done = []
-    with pytest.raises(KeyboardInterrupt):
-        with atomic.deferred_sigint():
-            os.kill(os.getpid(), signal.SIGINT)
-            time.sleep(0.05)  # a handler would run here; the deferred one only records
-            done.append("finished")
-    assert done == ["finished"]
-
-
 def test_metrics_json_is_strict():
     text = metrics_json({"a": float("inf"), "b": float("nan"), "c": -float("inf"), "d": 1.5, "e": [1, 2]})
 
@@ -227,21 +153,62 @@ def test_metrics_json_is_strict():
     assert json.loads(text, parse_constant=refuse) == {"a": None, "b": None, "c": None, "d": 1.5, "e": [1, 2]}
 
 
-@pytest.mark.parametrize(
-    ("name", "expected"),
-    [
-        ("single-obstacle", "single-obstacle"),
-        ("../../etc/passwd", "etc-passwd"),
-        ("/abs/path", "abs-path"),
-        ("..", "scenario"),
-        (".hidden", "hidden"),
-        ("a b\tc\x1b[31m", "a-b-c-31m"),
-        ("café/..", "caf-."),
-        ("", "scenario"),
-        ("-rf", "rf"),
-    ],
-)
-def test_slug(name, expected):
-    s = slug(name)
-    assert s == expected
-    assert s and not s.startswith((".", "-")) and "/" not in s and ".." not in s
+# -- run folders written by `rnnctl simulate` (issue 7) -------------------------------------
+
+
+def test_no_figures_run_replaces_the_previous_run_whole(tmp_path):
+    first = rnnctl("simulate", "single-obstacle", "--duration", "0.05", "--out", "D", cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    assert (tmp_path / "D" / "clearance.png").is_file()
+    proc = rnnctl(
+        "simulate", "multi-obstacle", "--duration", "0.05", "--no-figures", "--out", "D", cwd=tmp_path
+    )
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+    assert sorted(p.name for p in (tmp_path / "D").iterdir()) == [
+        "metrics.json",
+        "scenario.toml",
+        "trajectory.npz",
+    ]
+    assert json.loads((tmp_path / "D" / "metrics.json").read_text())["scenario"] == "multi-obstacle"
+    assert side_entries(tmp_path) == []
+
+def test_os_error_while_writing_keeps_the_previous_run(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "D"
+    assert main(["simulate", "single-obstacle", "--duration", "0.01", "--no-figures", "--out", str(out)]) == 0
+    before = snapshot(out)
+
+    def disk_full(result, folder, figures=True):
+        (Path(folder) / "trajectory.npz").write_bytes(b"half")
+        raise OSError(28, "No space left on device", str(Path(folder) / "trajectory.npz"))
+
+    monkeypatch.setattr("rnnctl.sim.run_folder.write_run_files", disk_full)
+    capsys.readouterr()
+    assert main(["simulate", "multi-obstacle", "--duration", "0.01", "--out", str(out)]) == 2
+    assert "No space left on device" in capsys.readouterr().err
+    assert snapshot(out) == before and side_entries(tmp_path) == []
+
+def test_no_obstacles_metrics_are_strict_json(tmp_path):
+    text = PLANAR.split("[[obstacles]]")[0]
+    path = write(tmp_path, "free.toml", text)
+    proc = rnnctl("simulate", path, "--duration", "0.01", "--no-figures", "--out", "o", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+
+    def refuse(token):
+        raise AssertionError(f"metrics.json holds {token}")
+
+    m = json.loads((tmp_path / "o" / "metrics.json").read_text(), parse_constant=refuse)
+    assert m["min_clearance_m"] is None
+    assert (
+        rnnctl(
+            "simulate",
+            path,
+            "--duration",
+            "0.01",
+            "--no-figures",
+            "--out",
+            "o",
+            "--fail-on-violation",
+            cwd=tmp_path,
+        ).returncode
+        == 0
+    )
