@@ -29,17 +29,29 @@ def _states(sc, robot, count, seed):
     return [(rng.uniform(lo, hi), float(rng.uniform(0.0, sc.duration))) for _ in range(count)]
 
 
+#: Periods the assembly is compared at: 0 (no cap), the scenarios' 1 ms (where the paper's
+#: g = 200|D| is below |D|/Δt, so the cap binds only for steeper g), and 50 ms (where it
+#: binds somewhere for every shipped class-K function: wherever g(|D|) > |D|/0.05 s).
+PERIODS = (0.0, 1e-3, 0.05)
+
+
 @pytest.mark.parametrize("name", SCENARIOS)
-def test_compiled_assembly_equals_reference(name):
+def test_compiled_assembly_equals_reference_with_the_discrete_time_cap(name):
     sc = load_scenario(name)
     robot = sc.load_robot()
     problem = sc.control_problem(robot)
+    capped = 0
     for theta, t in [(sc.q0, 0.0), *_states(sc, robot, 25, 1)]:
         q = robot.configuration(theta)  # joint angles -> q (nq != nv for continuous joints: kinova)
-        got, ref = problem.build(q, t).problem, qp11(problem, q, t)
-        for key in ("P", "q", "A", "b", "G", "h", "lb", "ub"):
-            a, b = getattr(got, key), getattr(ref, key)
-            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, np.abs(b).max()), err_msg=key)
+        for dt in PERIODS:
+            got, ref = problem.build(q, t, control_dt=dt).problem, qp11(problem, q, t, control_dt=dt)
+            for key in ("P", "q", "A", "b", "G", "h", "lb", "ub"):
+                a, b = getattr(got, key), getattr(ref, key)
+                scale = max(1.0, np.abs(b).max()) if b is not None and np.size(b) else 1.0
+                np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * scale, err_msg=f"{key} at dt={dt}")
+            if dt and ref.h is not None:
+                capped += int(np.any(ref.h != qp11(problem, q, t).h))
+    assert capped or not problem.obstacles or not sc.parameters.avoidance, "the cap never bound"
 
 
 @pytest.mark.parametrize("name", ["single-obstacle", "iiwa-cylinder", "panda-sphere"])

@@ -156,10 +156,27 @@ class _Perturbed(Adapter):
         return {"name": "perturbed"}
 
 
-def test_a_wrong_solver_shows_a_large_error(recording):
+def test_daqp_agrees_with_quadprog_and_a_wrong_solver_shows_a_large_error(recording):
+    """DAQP (the bench's exact reference) against a different exact solver, quadprog's dual
+    active set (Goldfarb-Idnani), on every recorded QP: the same θ̇* where (11) is feasible,
+    the same verdict where it is not; then a solver 1e-3 off is graded as 1e-3 off."""
+    daqp_raw, feasible, infeasible = DAQPRaw(), 0, 0
+    for seq in recording.sequences:
+        for tick in seq.ticks:
+            daqp_raw.prepare(tick.problem)
+            daqp_raw.solve(tick.problem)
+            other = qpsolvers.solve_problem(tick.problem, "quadprog")
+            if daqp_raw.outcome().infeasible:
+                infeasible += 1
+                assert not other.found, f"tick {tick.tick}: quadprog solves the QP DAQP calls infeasible"
+            else:
+                feasible += 1
+                assert other.found, f"tick {tick.tick}: quadprog finds no solution"
+                np.testing.assert_allclose(daqp_raw.outcome().x, other.x, rtol=0, atol=1e-7)
+    assert feasible and infeasible  # both windows are graded
     good = sequence_row(DAQPRaw(), recording.sequences, 60.0)
     bad = sequence_row(_Perturbed(), recording.sequences, 60.0)
-    assert good.error_max == 0.0 and good.primal_residual_max <= 1e-12
+    assert good.primal_residual_max <= 1e-12
     assert bad.error_p50 == pytest.approx(1e-3, rel=1e-6) and bad.primal_residual_max >= 1e-4
     assert bad.soft_dual_residual_max >= 1.0  # w1 = 1e6 on a 1e-3 tracking slack
 

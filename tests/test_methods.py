@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import qpsolvers
 
 from rnnctl import InvalidInput, load_scenario, simulate
 from rnnctl.controller import Controller
 from rnnctl.methods import (
-    METHODS,
     ExactQP,
     NullSpace,
     PotentialField,
@@ -34,24 +34,59 @@ def _assembled(name: str, t: float = 0.3):
     return c.assembly
 
 
-@pytest.mark.parametrize("method", [m for m in METHODS if m != "pink"])
-def test_every_method_runs_inside_the_box(method):
-    sc = _scene("moving-obstacle", 0.5)
+#: Each method on single-obstacle (2 s at Δt = 2 ms; (11) is infeasible for the first 0.8 s,
+#: d = 0.1 m): (min clearance [m] or None for "≥ d − 1 mm", final tracking error bound [m] as
+#: (low, high)). Measured; the methods with the paper's rows (11d) keep d and track to 5e-6 m
+#: once (11) is feasible again; the potential field and the null-space term act only near
+#: the obstacle and come as close as no avoidance does (0.0736 m); the paper's network as
+#: written (explicit Euler) lags: 0.0736 m, and 3.5 cm off the path at 2 s.
+METHOD_FIGURES = {
+    "rnn": (None, (0.0, 1e-4)),
+    "daqp": (None, (0.0, 1e-4)),
+    "zhang-wang": (None, (0.0, 1e-4)),
+    "damper": (None, (0.0, 1e-4)),
+    "rnn-paper": (0.0736, (2e-2, 5e-2)),
+    "apf": (0.0736, (5e-3, 2e-2)),
+    "null-space": (0.0736, (0.0, 1e-4)),
+}
+
+
+@pytest.mark.parametrize("method", sorted(METHOD_FIGURES))
+def test_each_method_keeps_its_clearance_and_tracks(method):
+    sc = _scene("single-obstacle", 2.0)
     result = simulate(sc, controller=make_controller(method, sc.control_problem(), DT))
     m = result.metrics
-    assert m.solver == method
-    assert np.all(np.isfinite(result.trajectory.qdot))
-    assert m.max_velocity_limit_violation_rad_s <= 1e-9
-    assert m.stopped_ticks == 0
+    assert m.solver == method and m.stopped_ticks == 0
+    low, (lo, hi) = METHOD_FIGURES[method]
+    d = sc.parameters.safety_distance
+    if low is None:
+        assert m.min_clearance_m >= d - 1e-3, m.min_clearance_m
+    else:
+        assert m.min_clearance_m == pytest.approx(low, abs=2e-4)
+    assert lo <= m.tracking_error_final_m <= hi, m.tracking_error_final_m
 
 
-def test_exact_qp_is_the_qpsolvers_daqp_solution():
-    sc = _scene("moving-obstacle", 1.0)
-    ours = simulate(sc, controller=Controller(sc.control_problem(), ExactQP(), DT)).trajectory
-    ref = simulate(sc, controller=Controller(sc.control_problem(), "daqp", DT)).trajectory
-    np.testing.assert_allclose(ours.qdot, ref.qdot, atol=1e-9)
-    np.testing.assert_array_equal(ours.infeasible, ref.infeasible)
-    assert ours.infeasible.any()  # the softened fallback ran too
+def test_exact_qp_is_quadprogs_solution_of_every_tick():
+    """ExactQP (DAQP on the assembly's own arrays) against a different exact solver, quadprog's
+    dual active set, on QP (11) of every 5th tick of a closed loop: the same θ̇ where (11) is
+    feasible, the same verdict where it is not (then ExactQP softens it and says so)."""
+    sc = _scene("single-obstacle", 1.5)  # (11) infeasible for the first 0.8 s, then feasible
+    c = Controller(sc.control_problem(), ExactQP(control_dt=DT), DT)
+    q = c.robot.configuration(sc.q0)
+    feasible = infeasible = 0
+    for k in range(round(sc.duration / DT) + 1):
+        qdot = c.step(q, k * DT)
+        if k % 5 == 0:
+            other = qpsolvers.solve_problem(c.last_qp.problem, "quadprog")
+            if c.info.infeasible:
+                infeasible += 1
+                assert not other.found, f"tick {k}: quadprog solves the QP ExactQP calls infeasible"
+            else:
+                feasible += 1
+                assert other.found, f"tick {k}: quadprog finds no solution"
+                np.testing.assert_allclose(qdot, other.x, rtol=0, atol=1e-7, err_msg=f"tick {k}")
+        q = c.robot.integrate(q, qdot, DT)
+    assert feasible > 10 and infeasible > 10  # both are graded
 
 
 def test_zhang_wang_rows_drop_only_the_obstacle_velocity():

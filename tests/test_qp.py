@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 import qpsolvers
 from helpers import planar_problems, random_q
@@ -94,9 +95,18 @@ def test_reused_osqp_workspace_solves_every_feasible_qp(frozen_qps):
         np.testing.assert_allclose(sol.x, ref.x, atol=1e-5)
 
 
+def _task_point(robot, q) -> np.ndarray:
+    """x(q): the task point from Pinocchio's forward kinematics of the frame placements alone."""
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    return np.array(data.oMf[robot.task_frame_id].translation)[list(robot.task_axes)]
+
+
 def test_qp_data_is_qp_11(problems):
-    """P = I, q = 0, A = J, b = ẋ_d + k(x_d − x)."""
+    """P = I, q = 0, A = ∂x/∂θ (central differences of the forward kinematics, not the
+    Jacobian kernel that assembles A), b = ẋ_d + k(x_d − x)."""
     rng = np.random.default_rng(3)
+    h = 1e-6
     for _, sc, robot, cp in problems:
         q = random_q(rng, robot)
         t = float(rng.uniform(0, 20))
@@ -105,7 +115,10 @@ def test_qp_data_is_qp_11(problems):
         kin = robot.kinematics(q)
         np.testing.assert_array_equal(P.P, np.eye(4))
         np.testing.assert_array_equal(P.q, np.zeros(4))
-        np.testing.assert_allclose(P.A, kin.J, atol=1e-14)
+        steps = np.eye(robot.n) * h
+        fd = np.column_stack([(_task_point(robot, q + e) - _task_point(robot, q - e)) / (2 * h) for e in steps])
+        np.testing.assert_allclose(P.A, fd, atol=1e-8)
+        np.testing.assert_allclose(kin.x, _task_point(robot, q), atol=1e-14)
         xd = sc.target.position(t)
         np.testing.assert_allclose(tick.xd, xd, atol=1e-14)
         np.testing.assert_allclose(P.b, sc.target.velocity(t) + sc.parameters.gain * (xd - kin.x), atol=1e-12)
