@@ -12,6 +12,7 @@ from rnnctl.obstacles.box import Box, Capsule
 from rnnctl.obstacles.cylinder import Cylinder
 from rnnctl.obstacles.mesh import ConvexMesh
 from rnnctl.obstacles.obstacle import Obstacle, Proximity, noise_margin
+from rnnctl.obstacles.plane import Plane
 from rnnctl.obstacles.point_cloud import PointCloud
 from rnnctl.obstacles.point_set import PointSet
 from rnnctl.obstacles.sphere import Sphere
@@ -32,6 +33,7 @@ __all__ = [
     "ConvexMesh",
     "Cylinder",
     "Obstacle",
+    "Plane",
     "PointCloud",
     "PointSet",
     "Proximity",

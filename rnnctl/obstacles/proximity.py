@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from rnnctl.obstacles import box, cylinder, point_set, sphere
+from rnnctl.obstacles import box, cylinder, plane, point_set, sphere
 from rnnctl.obstacles.obstacle import set_dispatch
 from rnnctl.obstacles.primitive import EXTERNAL, MARGIN_COLUMN, WIDTH
 
@@ -68,6 +68,8 @@ def proximity(prim, px, py, pz, t):
         return box.box_distance(prim, cx, cy, cz, px, py, pz)
     if kind == CAPSULE:
         return box.capsule_distance(prim, cx, cy, cz, px, py, pz)
+    if kind == plane.CODE:
+        return plane.distance(prim, cx, cy, cz, px, py, pz)
     return np.inf, 0.0, 0.0, 0.0, px, py, pz
 
 
