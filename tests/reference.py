@@ -102,6 +102,12 @@ def _box(ob, p, t, r, stamp):
     return [(qv[k], ob.rotation @ n, ob.velocity)]
 
 
+def _plane(ob, p, t, r, stamp):
+    """The foot of the perpendicular from p on the plane {x : n·(x − p0(t)) = 0}, n unit."""
+    n = np.asarray(ob.normal) / np.linalg.norm(ob.normal)
+    return [(float(n @ (p - (ob.point + ob.velocity * t))), n, ob.velocity)]
+
+
 def _mesh(ob, p, t, r, stamp):
     dist, n = polytope_distance(ob, p, t)
     return [(dist, n, ob.velocity)]
@@ -117,6 +123,7 @@ NEAREST = {
     "box": _box,
     "mesh": _mesh,
     "cloud": cloud_nearest,
+    "plane": _plane,
 }
 
 

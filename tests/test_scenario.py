@@ -170,6 +170,7 @@ def obstacle_tables(draw) -> list[dict]:
                                  "length": draw(st.floats(0.0, 2.0)), "axis": draw(nonzero(3))}),
         "mesh": moving(draw, {"kind": "mesh", "vertices": vertices, "center": draw(vec(3)),
                               "rotation": draw(rotations())}),
+        "plane": moving(draw, {"kind": "plane", "point": draw(vec(3)), "normal": draw(nonzero(3))}),
         "cloud": moving(draw, {"kind": "cloud", "points": draw(st.lists(vec(3), min_size=1, max_size=6)),
                                "neighbours": draw(st.integers(1, 9)), "influence": draw(POSITIVE)}),
     }  # fmt: skip
