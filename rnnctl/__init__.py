@@ -26,7 +26,17 @@ from rnnctl.exceptions import (
     ToolNotFound,
     UnknownScenario,
 )
-from rnnctl.obstacles import Box, Capsule, ConvexMesh, Cylinder, PointCloud, PointSet, Sphere, noise_margin
+from rnnctl.obstacles import (
+    Box,
+    Capsule,
+    ConvexMesh,
+    Cylinder,
+    Plane,
+    PointCloud,
+    PointSet,
+    Sphere,
+    noise_margin,
+)
 from rnnctl.qp import (
     CallableTarget,
     Circle,
@@ -74,6 +84,7 @@ __all__ = [
     "OutputError",
     "Path",
     "PointCloud",
+    "Plane",
     "PointSet",
     "PoseTask",
     "PositionTask",
