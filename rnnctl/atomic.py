@@ -307,30 +307,15 @@ def atomic_file(path: str | Path, mode: str = "w", **open_kwargs) -> Iterator[IO
     """
     if mode not in ("w", "wb"):
         raise ValueError(f"atomic_file writes whole files: mode 'w' or 'wb', got {mode!r}")
-    shown = os.fspath(path)
-    target = _resolve(path)
-    _make_parent(target, shown)
-    clean_stale(target.parent)
-    tmp = target.parent / _side_name(target.name, "tmp")
     if "b" not in mode:
         open_kwargs.setdefault("encoding", "utf-8")
-    try:
-        f = open(tmp, mode.replace("w", "x"), **open_kwargs)
-    except OSError as exc:
-        raise OutputError(shown, f"cannot write in {target.parent}: {exc.strerror}") from None
-    try:
+    with atomic_path(path) as tmp:
+        try:
+            f = open(tmp, mode.replace("w", "x"), **open_kwargs)
+        except OSError as exc:
+            raise OutputError(os.fspath(path), f"cannot write in {tmp.parent}: {exc.strerror}") from None
         with f:
             yield f
-            f.flush()
-            os.fsync(f.fileno())
-        with deferred_sigint():
-            os.replace(tmp, target)
-    except OSError as exc:
-        _remove(tmp)
-        raise OutputError(shown, f"cannot write the file: {exc}") from None
-    except BaseException:
-        _remove(tmp)
-        raise
 
 
 @contextlib.contextmanager
@@ -338,11 +323,13 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     """A temporary file name beside ``path`` (same suffix, so that a writer picks the format
     from it); on success the file written there replaces ``path`` in one step.
 
-    For writers that open the file themselves (matplotlib's movie writers, ffmpeg). On any
-    exception the temporary file is removed and ``path`` is left as it was.
+    :func:`atomic_file` opens it for you; this is for writers that open the file themselves
+    (matplotlib's movie writers, ffmpeg, pyarrow). On any exception (Ctrl-C included) the
+    temporary file is removed and ``path`` is left as it was.
 
     Raises:
-        OutputError: The folder cannot be created or written, or the replace failed.
+        OutputError: The folder cannot be created or written, the writer wrote nothing, or
+            the replace failed.
     """
     shown = os.fspath(path)
     target = _resolve(path)

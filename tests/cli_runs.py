@@ -27,6 +27,7 @@ def edit(text: str, old: str, new: str) -> str:
     assert re.search(old, text, flags=re.M), old
     return re.sub(old, new, text, count=1, flags=re.M)
 
+
 def rnnctl(*args, cwd: Path, env: dict | None = None, timeout: float = 300) -> subprocess.CompletedProcess:
     return subprocess.run(
         [sys.executable, "-m", "rnnctl", *map(str, args)],
@@ -36,6 +37,7 @@ def rnnctl(*args, cwd: Path, env: dict | None = None, timeout: float = 300) -> s
         timeout=timeout,
         env=env or ENV,
     )
+
 
 def one_line(proc: subprocess.CompletedProcess, code: int, *needles: str) -> str:
     """Assert the exit code and a single stderr line holding every needle; return the line."""
@@ -48,11 +50,14 @@ def one_line(proc: subprocess.CompletedProcess, code: int, *needles: str) -> str
         assert needle in lines[0], f"{needle!r} not in {lines[0]!r}"
     return lines[0]
 
+
 def side_entries(folder: Path) -> list[str]:
     return sorted(p.name for p in folder.iterdir() if ".rnnctl-" in p.name)
 
+
 def snapshot(folder: Path) -> dict[str, bytes]:
     return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
 
 def write(tmp_path: Path, name: str, text: str) -> Path:
     path = tmp_path / name

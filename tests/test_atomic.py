@@ -51,12 +51,14 @@ def test_stale_entries_are_cleaned_and_live_ones_kept(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted([".D.backup", "G", live.name])
     assert is_run_folder(tmp_path / "G")  # the previous run is back under its name
 
+
 def test_trash_of_a_replaced_folder_is_removed_not_restored(tmp_path):
     dead = dead_pid()
     (tmp_path / "D").mkdir()
     (tmp_path / f".D.rnnctl-trash-{dead}-33333333").mkdir()
     clean_stale(tmp_path)
     assert [p.name for p in tmp_path.iterdir()] == ["D"]
+
 
 def test_atomic_file_all_or_nothing(tmp_path):
     path = tmp_path / "sub" / "results.csv"
@@ -73,6 +75,7 @@ def test_atomic_file_all_or_nothing(tmp_path):
     with pytest.raises(ValueError, match="mode"):
         with atomic_file(path, "a"):
             pass
+
 
 def test_check_writable_folder(tmp_path):
     assert check_writable_folder(tmp_path / "new" / "deeper").is_dir()
@@ -113,6 +116,7 @@ def test_deferred_sigint_delivers_after_the_block():
             time.sleep(0.05)  # a handler would run here; the deferred one only records
             done.append("finished")
     assert done == ["finished"]
+
 
 @pytest.mark.parametrize(
     ("name", "expected"),

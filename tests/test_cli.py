@@ -254,6 +254,7 @@ def test_default_out_is_a_slug_of_the_name(tmp_path, name, folder):
     assert sorted(p.name for p in (tmp_path / "a").iterdir()) == ["b"]
     assert not Path("/tmp/abs").exists() or not (Path("/tmp/abs") / "metrics.json").exists()
 
+
 @pytest.mark.parametrize("kind", ["file", "below-a-file"])
 def test_bad_out_is_one_line_before_the_simulation(tmp_path, kind):
     (tmp_path / "F").write_text("a file")
@@ -263,11 +264,13 @@ def test_bad_out_is_one_line_before_the_simulation(tmp_path, kind):
     assert proc.stdout == "" and (tmp_path / "F").read_text() == "a file"
     assert side_entries(tmp_path) == []
 
+
 @pytest.mark.skipif(not Path("/sys/kernel").is_dir(), reason="needs Linux sysfs (read-only even for root)")
 def test_read_only_out_is_one_line(tmp_path):
     proc = rnnctl("simulate", "single-obstacle", "--out", "/sys/kernel/rnnctl-out", cwd=tmp_path)
     one_line(proc, 2, "rnnctl: error: --out /sys/kernel/rnnctl-out: cannot write in /sys/kernel")
     assert proc.stdout == ""
+
 
 def test_bad_out_is_refused_without_simulating(tmp_path, monkeypatch, capsys):
     def must_not_run(*args, **kwargs):
@@ -277,6 +280,7 @@ def test_bad_out_is_refused_without_simulating(tmp_path, monkeypatch, capsys):
     (tmp_path / "F").write_text("a file")
     assert main(["simulate", "single-obstacle", "--out", str(tmp_path / "F")]) == 2
     assert "--out" in capsys.readouterr().err
+
 
 def test_out_home_is_never_replaced(tmp_path):
     home = tmp_path / "home"
@@ -295,10 +299,12 @@ def test_out_home_is_never_replaced(tmp_path):
     one_line(proc, 2, "--out ~:", "not an rnnctl run folder")
     assert (home / "docs" / "thesis.tex").read_text() == "precious" and side_entries(tmp_path) == []
 
+
 def test_three_number_target_on_the_planar_arm_blames_the_target(tmp_path):
     path = write(tmp_path, "t.toml", edit(PLANAR, r"^center = .*$", "center = [0.4, 0.4, 0.0]"))
     one_line(rnnctl("simulate", path, "--out", "o", cwd=tmp_path), 2, "t.toml: [target]", "task space has 2")
     assert not (tmp_path / "o").exists() and side_entries(tmp_path) == []
+
 
 @pytest.mark.parametrize("value", ["nan", "inf", "0", "-1", "abc"])
 def test_bad_duration_values(tmp_path, value):
@@ -308,6 +314,7 @@ def test_bad_duration_values(tmp_path, value):
         "rnnctl: error:",
     )
     assert not (tmp_path / "o").exists()
+
 
 @pytest.mark.parametrize(
     ("args", "needle"),
@@ -324,14 +331,17 @@ def test_bench_bad_input_exits_2_before_running(tmp_path, args, needle):
     one_line(rnnctl("bench", *args, "--out", "b", cwd=tmp_path), 2, "rnnctl: error:", needle)
     assert not (tmp_path / "b" / "results.csv").exists() and not (tmp_path / "b" / "report.md").exists()
 
+
 def test_bench_out_is_a_file(tmp_path):
     (tmp_path / "b").write_text("x")
     one_line(rnnctl("bench", "--out", "b", cwd=tmp_path), 2, "--out b:", "not a folder")
+
 
 def test_usage_errors_are_one_line(tmp_path):
     one_line(rnnctl("simulate", cwd=tmp_path), 2, "rnnctl: error:")
     one_line(rnnctl("list", "extra", cwd=tmp_path), 2, "rnnctl: error:")
     one_line(rnnctl("frobnicate", cwd=tmp_path), 2, "rnnctl: error:")
+
 
 @pytest.mark.parametrize(
     ("exc", "code", "needle"),
@@ -356,6 +366,7 @@ def test_unexpected_exceptions_are_one_line(tmp_path, monkeypatch, capsys, exc, 
     assert len(err.strip().splitlines()) == 1 and needle in err, err
     assert list(tmp_path.iterdir()) == []
 
+
 def test_systemerror_from_an_interrupt_in_compiled_code_is_an_interrupt(tmp_path, monkeypatch, capsys):
     def numba_like(*args, **kwargs):
         try:
@@ -369,6 +380,7 @@ def test_systemerror_from_an_interrupt_in_compiled_code_is_an_interrupt(tmp_path
     assert main(["simulate", "single-obstacle", "--out", str(tmp_path / "o")]) == 130
     assert capsys.readouterr().err == "rnnctl: interrupted\n"
     assert list(tmp_path.iterdir()) == []
+
 
 def test_fail_on_violation_exit_3_after_writing(tmp_path):
     proc = rnnctl(
@@ -397,10 +409,12 @@ def test_fail_on_violation_exit_3_after_writing(tmp_path):
     )
     assert ok.returncode == 0 and ok.stderr == "", ok.stderr
 
+
 def heavy_scenario(tmp_path: Path) -> Path:
     """A planar scenario whose ticks spend ~7 ms each in numba code (10,000 RNN steps)."""
     text = edit(PLANAR, r"^epsilon = .*$", "epsilon = 0.001\nsubsteps = 10000\ntolerance = 0.0")
     return write(tmp_path, "heavy.toml", text)
+
 
 def start_heavy_run(tmp_path: Path, out: str) -> subprocess.Popen:
     """Start a 5 s heavy run into ``out`` and wait until it simulates (its staging folder exists)."""
@@ -418,6 +432,7 @@ def start_heavy_run(tmp_path: Path, out: str) -> subprocess.Popen:
     time.sleep(1.0)  # well inside the simulation: ~99% of it is compiled code
     assert proc.poll() is None, "the heavy run finished before the signal"
     return proc
+
 
 @pytest.fixture
 def previous_run(tmp_path):
@@ -437,6 +452,7 @@ def previous_run(tmp_path):
     )
     return snapshot(tmp_path / "D")
 
+
 def test_ctrl_c_in_compiled_code(tmp_path, previous_run):
     proc = start_heavy_run(tmp_path, "D")
     proc.send_signal(signal.SIGINT)
@@ -445,6 +461,7 @@ def test_ctrl_c_in_compiled_code(tmp_path, previous_run):
     assert err == "rnnctl: interrupted\n", err  # no SystemError traceback
     assert snapshot(tmp_path / "D") == previous_run
     assert side_entries(tmp_path) == []
+
 
 def test_sigkill_leaves_the_previous_run_and_the_next_run_cleans_up(tmp_path, previous_run):
     proc = start_heavy_run(tmp_path, "D")

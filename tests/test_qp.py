@@ -116,7 +116,7 @@ def test_qp_data_is_qp_11(problems):
         np.testing.assert_array_equal(P.P, np.eye(4))
         np.testing.assert_array_equal(P.q, np.zeros(4))
         steps = np.eye(robot.n) * h
-        fd = np.column_stack([(_task_point(robot, q + e) - _task_point(robot, q - e)) / (2 * h) for e in steps])
+        fd = np.column_stack([_task_point(robot, q + e) - _task_point(robot, q - e) for e in steps]) / (2 * h)
         np.testing.assert_allclose(P.A, fd, atol=1e-8)
         np.testing.assert_allclose(kin.x, _task_point(robot, q), atol=1e-14)
         xd = sc.target.position(t)

@@ -21,11 +21,10 @@ from rnnctl.exceptions import InvalidInput, RunFolderError, ToolNotFound
 from rnnctl.robot.loading import models_dir
 from rnnctl.scenario import load_scenario
 from rnnctl.sim import simulate
-from rnnctl.sim.run_folder import write_run
+from rnnctl.sim.run_folder import SCENARIO_FILE, load_run, write_run
 from rnnctl.viz.animation import FPS, frame_ticks, write_animation
 from rnnctl.viz.replay import REPLAY_FPS, sample_ticks, write_replay
 from rnnctl.viz.replay_scene import robot_geometry
-from rnnctl.sim.run_folder import SCENARIO_FILE, load_run
 
 
 @functools.cache

@@ -172,6 +172,7 @@ def test_no_figures_run_replaces_the_previous_run_whole(tmp_path):
     assert json.loads((tmp_path / "D" / "metrics.json").read_text())["scenario"] == "multi-obstacle"
     assert side_entries(tmp_path) == []
 
+
 def test_os_error_while_writing_keeps_the_previous_run(tmp_path, monkeypatch, capsys):
     out = tmp_path / "D"
     assert main(["simulate", "single-obstacle", "--duration", "0.01", "--no-figures", "--out", str(out)]) == 0
@@ -186,6 +187,7 @@ def test_os_error_while_writing_keeps_the_previous_run(tmp_path, monkeypatch, ca
     assert main(["simulate", "multi-obstacle", "--duration", "0.01", "--out", str(out)]) == 2
     assert "No space left on device" in capsys.readouterr().err
     assert snapshot(out) == before and side_entries(tmp_path) == []
+
 
 def test_no_obstacles_metrics_are_strict_json(tmp_path):
     text = PLANAR.split("[[obstacles]]")[0]

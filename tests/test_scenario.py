@@ -32,6 +32,7 @@ AXES = {
     "not-a-list": "axes = 3",
 }
 
+
 @pytest.mark.parametrize("case", sorted(AXES))
 def test_malformed_target_axes(tmp_path, case):
     path = write(tmp_path, f"{case}.toml", edit(IIWA, r"^radius = 0.15$", "radius = 0.15\n" + AXES[case]))
@@ -39,9 +40,11 @@ def test_malformed_target_axes(tmp_path, case):
     one_line(proc, 2, f"{case}.toml: [target.axes]")
     assert not (tmp_path / "o").exists() and side_entries(tmp_path) == []
 
+
 def test_unknown_robot_names_the_file_and_key(tmp_path):
     path = write(tmp_path, "r.toml", edit(PLANAR, r"^robot = .*$", 'robot = "no-such-arm"'))
     one_line(rnnctl("simulate", path, "--out", "o", cwd=tmp_path), 2, "r.toml: [robot]", "no-such-arm")
+
 
 def test_missing_urdf_names_the_file_and_key(tmp_path):
     spec = (models_dir() / "planar4.toml").read_text()
@@ -49,10 +52,12 @@ def test_missing_urdf_names_the_file_and_key(tmp_path):
     path = write(tmp_path, "u.toml", edit(PLANAR, r"^robot = .*$", 'robot = "arm.toml"'))
     one_line(rnnctl("simulate", path, "--out", "o", cwd=tmp_path), 2, "u.toml: [robot]", "missing.urdf")
 
+
 def test_duration_shorter_than_control_dt_is_refused(tmp_path):
     proc = rnnctl("simulate", "single-obstacle", "--duration", "0.0004", "--out", "o", cwd=tmp_path)
     one_line(proc, 2, "[duration]", "shorter than control_dt")
     assert not (tmp_path / "o").exists()
+
 
 def test_numpy_scalars_are_numbers(tmp_path):
     import tomllib
@@ -67,6 +72,7 @@ def test_numpy_scalars_are_numbers(tmp_path):
     assert sc.duration == 0.5 and abs(sc.parameters.safety_distance - 0.1) < 1e-7
     assert sc.rnn.substeps == 20 and isinstance(sc.rnn.substeps, int)
 
+
 SUBSTEPS = {
     "float-1e9": ("substeps = 1e9", "[controller.substeps]"),
     "int-1e9": ("substeps = 1000000000", "[controller.substeps]"),
@@ -77,6 +83,7 @@ SUBSTEPS = {
         "[controller.safety_distance]",
     ),
 }
+
 
 @pytest.mark.parametrize("case", sorted(SUBSTEPS))
 def test_solver_work_is_bounded(tmp_path, case):
@@ -89,6 +96,7 @@ def test_solver_work_is_bounded(tmp_path, case):
     path = write(tmp_path, f"{case}.toml", text)
     one_line(rnnctl("simulate", path, "--out", "o", cwd=tmp_path), 2, f"{case}.toml: {key}")
     assert not (tmp_path / "o").exists()
+
 
 def test_shipped_scenarios_still_load():
     for name in shipped_scenarios():
@@ -204,8 +212,11 @@ def documents(draw) -> dict:
         "gain": draw(POSITIVE),
         "joint_limit_gain": draw(POSITIVE),
         "safety_distance": draw(st.floats(0.0, 0.5)),
-        "class_k": {"kind": draw(st.sampled_from(["linear", "quadratic", "tanh", "sigmoid"])),
-                    "gain": draw(st.floats(1.0, 300.0)), "slope": draw(POSITIVE)},  # fmt: skip
+        "class_k": {
+            "kind": draw(st.sampled_from(["linear", "quadratic", "tanh", "sigmoid"])),
+            "gain": draw(st.floats(1.0, 300.0)),
+            "slope": draw(POSITIVE),
+        },  # fmt: skip
         "variant": draw(st.sampled_from(["newton", "paper"])),
     }
     if draw(st.booleans()):
@@ -261,7 +272,7 @@ def test_read_write_read_gives_the_same_scenario(doc):
 
 
 def test_every_shipped_scenario_survives_the_round_trip(tmp_path):
-    for name, path in shipped_scenarios().items():
+    for name in shipped_scenarios():
         first = load_scenario(name)
         second = load_scenario(write_scenario(first, tmp_path / f"{name}.toml"))
         same(scenario_document(first), scenario_document(second))

@@ -175,7 +175,9 @@ def parse_spec(
         locked_positions=None if positions is None else tuple(positions),
         critical_points=points,
         extra_points=extra,
-        point_spacing=r.number("point_spacing", field_default(RobotSpec, "point_spacing"), "m", positive=True),
+        point_spacing=r.number(
+            "point_spacing", field_default(RobotSpec, "point_spacing"), "m", positive=True
+        ),
         max_radius=r.number("max_radius", field_default(RobotSpec, "max_radius"), "m", positive=True),
         home=_home(r),
     )
