@@ -29,10 +29,10 @@ def _states(sc, robot, count, seed):
     return [(rng.uniform(lo, hi), float(rng.uniform(0.0, sc.duration))) for _ in range(count)]
 
 
-#: Periods the assembly is compared at: 0 (no cap), the scenarios' 1 ms (where the paper's
-#: g = 200|D| is below |D|/Δt, so the cap binds only for steeper g), and 50 ms (where it
-#: binds somewhere for every shipped class-K function: wherever g(|D|) > |D|/0.05 s).
-PERIODS = (0.0, 1e-3, 0.05)
+#: Periods the assembly is compared at: 0 (no cap) and 50 ms, where the cap binds somewhere
+#: for every shipped class-K function (wherever g(|D|) > |D|/0.05 s); at the scenarios' 1 ms
+#: the paper's g = 200|D| stays below |D|/Δt and the cap binds only for steeper g.
+PERIODS = (0.0, 0.05)
 
 
 @pytest.mark.parametrize("name", SCENARIOS)

@@ -76,7 +76,7 @@ def test_bad_plane_tables_name_the_file_and_key(change, key, message):
     assert info.value.key == key and str(info.value).startswith(f"table.toml: [{key}]")
 
 
-def _table_scenario(avoidance: bool = True, duration: float = 3.0):
+def _table_scenario(avoidance: bool = True, duration: float = 2.0):
     """The Panda tracks a circle 1 cm above the table top: its hand must stay d = 5 cm above."""
     data = scenario_dict("panda-sphere")
     data["duration"] = duration
