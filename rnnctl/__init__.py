@@ -28,7 +28,17 @@ from rnnctl.exceptions import (
     UnknownLink,
     UnknownScenario,
 )
-from rnnctl.obstacles import Box, Capsule, ConvexMesh, Cylinder, PointCloud, PointSet, Sphere, noise_margin
+from rnnctl.obstacles import (
+    Box,
+    Capsule,
+    ConvexMesh,
+    Cylinder,
+    Plane,
+    PointCloud,
+    PointSet,
+    Sphere,
+    noise_margin,
+)
 from rnnctl.qp import (
     CallableTarget,
     Circle,
@@ -80,6 +90,7 @@ __all__ = [
     "PairsFileError",
     "Path",
     "PointCloud",
+    "Plane",
     "PointSet",
     "PoseTask",
     "PositionTask",

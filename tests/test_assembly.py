@@ -12,7 +12,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import qpsolvers
-from reference import assert_rows_match, frames, qp11
+from reference import assert_rows_match, frames, pair_rows, qp11
 
 from rnnctl.batched import BatchedController
 from rnnctl.controller import Controller
@@ -29,25 +29,31 @@ def _states(sc, robot, count, seed):
     return [(rng.uniform(lo, hi), float(rng.uniform(0.0, sc.duration))) for _ in range(count)]
 
 
+#: Periods the assembly is compared at: 0 (no cap) and 50 ms, where the cap binds somewhere
+#: for every shipped class-K function (wherever g(|D|) > |D|/0.05 s); at the scenarios' 1 ms
+#: the paper's g = 200|D| stays below |D|/Δt and the cap binds only for steeper g.
+PERIODS = (0.0, 0.05)
+
+
 @pytest.mark.parametrize("name", SCENARIOS)
-def test_compiled_assembly_equals_reference(name):
+def test_compiled_assembly_equals_reference_with_the_discrete_time_cap(name):
     sc = load_scenario(name)
     robot = sc.load_robot()
     problem = sc.control_problem(robot)
+    capped = 0
     for theta, t in [(sc.q0, 0.0), *_states(sc, robot, 25, 1)]:
         q = robot.configuration(theta)  # joint angles -> q (nq != nv for continuous joints: kinova)
-        tick = problem.build(q, t)
-        got, ref = tick.problem, qp11(problem, q, t)
-        for key in ("P", "q", "A", "b", "lb", "ub"):
-            a, b = getattr(got, key), getattr(ref, key)
-            if a is None and b is None:  # no obstacle rows (the self-* scenes have no obstacles)
-                continue
-            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, np.abs(b).max()), err_msg=key)
-        assert_rows_match(problem, tick, q, t)
-    # the discrete-time cap min(g, |D|/Δt), on in every real run, against the reference too
-    for theta, t in _states(sc, robot, 8, 5):
-        q = robot.configuration(theta)
-        assert_rows_match(problem, problem.build(q, t, control_dt=0.01), q, t, control_dt=0.01)
+        for dt in PERIODS:
+            tick = problem.build(q, t, control_dt=dt)
+            got, ref = tick.problem, qp11(problem, q, t, control_dt=dt)
+            for key in ("P", "q", "A", "b", "lb", "ub"):
+                a, b = getattr(got, key), getattr(ref, key)
+                np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, np.abs(b).max()), err_msg=f"{key} at dt={dt}")
+            assert_rows_match(problem, tick, q, t, control_dt=dt)
+            if dt:
+                rows, free = pair_rows(problem, q, t, control_dt=dt), pair_rows(problem, q, t)
+                capped += int(any(rows[k][1] != free[k][1] for k in rows))
+    assert capped or not (problem.obstacle_rows or problem.self_rows), "the cap never bound"
 
 
 @pytest.mark.parametrize("name", ["single-obstacle", "iiwa-cylinder", "panda-sphere"])

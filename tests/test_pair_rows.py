@@ -232,7 +232,7 @@ def test_the_log_of_a_10_s_run_stays_small_whatever_the_pair_count(tmp_path):
     for 10 s at 1 kHz: the log holds the nearest pairs and per-body clearances, not one value
     per pair, and trajectory.npz stays under 10 MB."""
     from rnnctl.sim import simulate
-    from rnnctl.sim.output import TRAJECTORY_FILE, write_run_files
+    from rnnctl.sim.run_folder import TRAJECTORY_FILE, write_run_files
 
     rng = np.random.default_rng(0)
     data = {
@@ -252,5 +252,5 @@ def test_the_log_of_a_10_s_run_stays_small_whatever_the_pair_count(tmp_path):
     result = simulate(sc, "rnn", geometry=False)
     n_points = len(result.controller.problem.robot.radii)
     assert len(sc.obstacles) == 31 and result.controller.problem.pair_keys > 31 * n_points
-    write_run_files(result, tmp_path, figures=False)
+    write_run_files(result, tmp_path)
     assert (tmp_path / TRAJECTORY_FILE).stat().st_size < 10e6

@@ -30,7 +30,7 @@ SCENES = {
 @functools.cache
 def without_rows(name: str):
     """The scene run without self-collision rows; (scenario, trajectory, self clearance per tick)."""
-    sc = load_scenario(name)
+    sc = load_scenario(name).with_overrides(self_collision=False)
     res = simulate(sc, "rnn", geometry=False)
     grader = SelfClearance(res.robot, default_pairs(res.robot))
     return sc, res, np.array([grader.distance(q).distance for q in res.trajectory.q]), grader
