@@ -39,13 +39,14 @@ def _assembled(name: str, t: float = 0.3):
 #: (low, high)). Measured; the methods with the paper's rows (11d) keep d and track to 5e-6 m
 #: once (11) is feasible again; the potential field and the null-space term act only near
 #: the obstacle and come as close as no avoidance does (0.0736 m); the paper's network as
-#: written (explicit Euler) lags: 0.0736 m, and 3.5 cm off the path at 2 s.
+#: written (explicit Euler) lags: 0.0736 m, and 0.46 mm off the path at 2 s (3.5 cm before the
+#: pair rows relaxed its unavoidable rows as every solver's).
 METHOD_FIGURES = {
     "rnn": (None, (0.0, 1e-4)),
     "daqp": (None, (0.0, 1e-4)),
     "zhang-wang": (None, (0.0, 1e-4)),
     "damper": (None, (0.0, 1e-4)),
-    "rnn-paper": (0.0736, (2e-2, 5e-2)),
+    "rnn-paper": (0.0736, (1e-4, 2e-3)),
     "apf": (0.0736, (5e-3, 2e-2)),
     "null-space": (0.0736, (0.0, 1e-4)),
 }
