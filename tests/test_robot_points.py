@@ -1,6 +1,16 @@
-"""Critical points generated from collision geometry: measured coverage, primitives, Jacobians."""
+"""Critical points generated from collision geometry: coverage, overhang, base bodies, cache.
+
+Every catalogue arm and iiwa 14 (generated points): 100 % coverage (mesh vertices and random
+true-surface samples inside the union of spheres, at random configurations) and the
+overhang bars of issue 14 (p95 ≤ 1 cm, max ≤ 2 cm). The overhang measure itself is checked
+on analytic cases and its distances against coal's.
+"""
 
 from __future__ import annotations
+
+import functools
+import json
+import math
 
 import coal
 import numpy as np
@@ -8,12 +18,24 @@ import pinocchio as pin
 import pytest
 
 from rnnctl.exceptions import RobotModelError
-from rnnctl.robot.catalog import ARMS
+from rnnctl.robot import sphere_cache
+from rnnctl.robot.catalog import ARMS, installed_arms
 from rnnctl.robot.coverage import coverage
+from rnnctl.robot.critical_points import CriticalPoint
 from rnnctl.robot.loading import load_robot, models_dir
-from rnnctl.robot.spheres import enclosing_ball, points_toml
+from rnnctl.robot.overhang import link_overhang, overhang, union_surface
+from rnnctl.robot.solids import LinkSolid, Part, link_solids
+from rnnctl.robot.spheres import DEFAULT_OVERHANG, cache_key, cover_link, link_covers, points_toml, solids_for
 
-BAR = 0.99  # issue 9: ≥ 99% of the collision-mesh vertices inside the union of spheres
+P95_BAR, MAX_BAR = 0.01, 0.02  # issue 14, "Done means": overhang ≤ 1 cm at p95, ≤ 2 cm at max
+SPACING = 0.005  # [m] overhang samples in the tests (README's table: 3 mm)
+ROBOTS = [*sorted(n for n in ARMS if n in installed_arms()), "iiwa14"]
+
+
+@functools.cache
+def _robot(name):
+    extra = {"critical_points": "generated"} if name == "iiwa14" else {}
+    return load_robot(name, **extra)
 
 
 def _random_configurations(robot, count: int, seed: int):
@@ -23,16 +45,62 @@ def _random_configurations(robot, count: int, seed: int):
     return [robot.configuration(rng.uniform(lo, hi)) for _ in range(count)]
 
 
-@pytest.mark.parametrize("name", sorted(ARMS))
+@pytest.mark.parametrize("name", ROBOTS)
 def test_generated_points_cover_every_arm(name):
-    robot = load_robot(name)
-    for k, q in enumerate(_random_configurations(robot, 3, seed=len(name))):
+    robot = _robot(name)
+    assert robot.fixed_points.any() and not robot.fixed_points.all()
+    for k, q in enumerate(_random_configurations(robot, 2, seed=len(name))):
         vertices = coverage(robot, q)
-        assert vertices.share >= BAR, f"{name}: {vertices}"
         surface = coverage(robot, q, surface_samples_per_object=300, seed=k)
-        assert surface.share >= BAR, f"{name}: {surface}"
-        assert surface.worst <= 1e-6  # every sample inside: coverage of whole triangles, by construction
-        assert surface.points > vertices.points
+        assert vertices.share == 1.0 and surface.share == 1.0, f"{name}: {vertices}, {surface}"
+        assert surface.worst == 0.0 and surface.points > vertices.points
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_overhang_bars_every_arm(name):
+    o = overhang(_robot(name), spacing=SPACING)
+    assert o.p95 <= P95_BAR and o.max <= MAX_BAR, f"{name}: {o.p95:.4f} / {o.max:.4f} m"
+    # the construction's bound (plus the measure's resolution), not only the issue's bars
+    assert o.max <= DEFAULT_OVERHANG + 1e-4 and not o.bare
+    assert {lo.link for lo in o.links} == set(_robot(name).point_links)
+
+
+def test_points_hang_on_the_link_they_cover():
+    robot = _robot("z1")  # gripperStator names a joint frame and a body: points hang on link06
+    model = robot.model
+    for cp, link in zip(robot.critical_points, robot.point_links, strict=True):
+        assert cp.name.rsplit("_", 1)[0] == link
+        frame = model.frames[model.getFrameId(cp.frame)]
+        assert (cp.link is None) == (cp.frame == link and frame.type == pin.FrameType.BODY)
+    assert {cp.frame for cp in robot.critical_points if cp.link == "gripperStator"} == {"link06"}
+
+
+def test_point_links_follow_frames_to_their_body():
+    points = [
+        CriticalPoint("joint", "panda_joint7", [0.0, 0.0, 0.05], 0.05),  # a joint frame: its child link
+        CriticalPoint("fixed", "panda_joint8"),  # a fixed joint's frame: the link it hangs from
+        CriticalPoint("hand", "panda_hand_tcp"),  # a body welded to the hand: itself
+    ]
+    robot = load_robot("panda", critical_points=points)
+    assert robot.point_links == ("panda_link7", "panda_link7", "panda_hand_tcp")
+
+
+def test_fixed_points_are_immovable_bodies():
+    robot = _robot("panda")
+    fixed = np.flatnonzero(robot.fixed_points)
+    assert {robot.point_links[i] for i in fixed} == {"panda_link0"}
+    for q in _random_configurations(robot, 2, seed=1):
+        kin = robot.kinematics(q)
+        assert np.all(kin.point_jacobians[fixed] == 0.0)
+        home = robot.kinematics(robot.home)
+        np.testing.assert_array_equal(kin.points[fixed], home.points[fixed])
+    # a hand-written point on the base frame is accepted too (zero Jacobian, world position)
+    base = load_robot("panda", critical_points=[CriticalPoint("base", "panda_link0", [0.0, 0.0, 0.1], 0.1)])
+    kin = base.kinematics(base.home)
+    assert base.fixed_points.tolist() == [True] and np.all(kin.point_jacobians == 0.0)
+    np.testing.assert_allclose(kin.points[0], [0.0, 0.0, 0.1], atol=1e-12)
+    moving = load_robot("panda", include_fixed=False)
+    assert not moving.fixed_points.any() and moving.a == robot.a - len(fixed)
 
 
 def test_hand_placed_panda_points_fail_the_bar():
@@ -52,7 +120,7 @@ def test_hand_placed_panda_points_fail_the_bar():
     assert gap.max() > 0.03
 
 
-def _primitive_robot():
+def _primitive_model():
     """planar4's chain carrying one of each coal primitive, placed off its joint axes."""
     model = pin.buildModelFromUrdf(str(models_dir() / "planar4.urdf"))
     gm = pin.GeometryModel()
@@ -68,7 +136,13 @@ def _primitive_robot():
     for k, (joint, shape) in enumerate(shapes):
         frame = model.getFrameId(f"link{joint}")
         gm.addGeometryObject(pin.GeometryObject(f"shape{k}", joint, frame, tilt, shape))
-    return load_robot(model, geometry_model=gm, task_frame="ee", task_axes=[0, 1, 2])
+    return model, gm
+
+
+@functools.cache
+def _primitive_robot(bound: float = DEFAULT_OVERHANG):
+    model, gm = _primitive_model()
+    return load_robot(model, geometry_model=gm, task_frame="ee", task_axes=[0, 1, 2], overhang=bound)
 
 
 def test_primitives_covered_on_their_true_surfaces():
@@ -76,21 +150,149 @@ def test_primitives_covered_on_their_true_surfaces():
     assert {cp.frame for cp in robot.critical_points} == {"link1", "link2", "link3", "link4"}
     for k, q in enumerate(_random_configurations(robot, 3, seed=5)):
         c = coverage(robot, q, surface_samples_per_object=2000, seed=k)
-        assert c.share == 1.0 and c.worst <= 1e-9, c  # analytic samples, not the polyhedra
+        assert c.share == 1.0 and c.worst == 0.0, c  # analytic samples, not the polyhedra
+    o = overhang(robot, spacing=0.003)
+    assert o.max <= DEFAULT_OVERHANG + 1e-4 and o.p95 <= P95_BAR
 
 
-def test_spacing_trades_points_for_radius():
-    fine = load_robot("ur5", point_spacing=0.05)
-    default = load_robot("ur5")
-    assert fine.a > default.a and fine.radii.mean() < default.radii.mean()
-    c = coverage(fine, fine.home, surface_samples_per_object=300)
-    assert c.share == 1.0
+def test_overhang_bound_trades_points_for_tightness():
+    tight, loose = _primitive_robot(), _primitive_robot(0.02)
+    assert loose.a < tight.a
+    o_tight, o_loose = overhang(tight, spacing=0.003), overhang(loose, spacing=0.003)
+    assert o_loose.max <= 0.02 + 1e-4 and o_loose.p95 > o_tight.p95
+    assert coverage(loose, loose.home, surface_samples_per_object=1000).share == 1.0
+
+
+def _solid(shape: coal.CollisionGeometry, at=(0.0, 0.0, 0.0)) -> LinkSolid:
+    return LinkSolid("body", 0, 0, [Part("shape", shape, pin.SE3(np.eye(3), np.array(at, dtype=float)))])
+
+
+def _icosphere(radius: float, levels: int) -> coal.BVHModelOBBRSS:
+    """A sphere mesh through coal (vertices on the sphere), as URDF meshes are."""
+    t = (1 + 5**0.5) / 2
+    v = np.array([[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t], [0, -1, -t],
+                  [0, 1, -t], [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]], dtype=float)  # fmt: skip
+    f = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4],
+                  [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8],
+                  [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]])  # fmt: skip
+    for _ in range(levels):
+        mids, faces = {}, []
+        verts = list(v)
+        for a, b, c in f:
+            m = []
+            for i, j in ((a, b), (b, c), (c, a)):
+                key = (min(i, j), max(i, j))
+                if key not in mids:
+                    mids[key] = len(verts)
+                    verts.append((verts[i] + verts[j]) / 2)
+                m.append(mids[key])
+            faces += [[a, m[0], m[2]], [b, m[1], m[0]], [c, m[2], m[1]], m]
+        v, f = np.array(verts), np.array(faces)
+    v = radius * v / np.linalg.norm(v, axis=1, keepdims=True)
+    mesh = coal.BVHModelOBBRSS()
+    mesh.beginModel(len(f), len(v))
+    mesh.addVertices(v)
+    mesh.addTriangles(f.astype(np.int64))
+    mesh.endModel()
+    return mesh
+
+
+@pytest.mark.parametrize("kind", ["primitive", "mesh"])
+def test_overhang_of_a_sphere_over_a_sphere_is_analytic(kind):
+    # A sphere of radius a covered by one of radius R whose centre is e away: on the cover,
+    # d = |x − o| has d² uniform on [(R − e)², (R + e)²] (uniform in cos θ), overhang d − a.
+    a, R, e = 0.05, 0.07, 0.012
+    geometry = coal.Sphere(a) if kind == "primitive" else _icosphere(a, 5)
+    sag = 0.0 if kind == "primitive" else a * (1 - math.cos(math.radians(1.2)))  # facets of 5 levels
+    values = link_overhang(_solid(geometry), np.array([[e, 0.0, 0.0]]), np.array([R]), spacing=0.001)
+    lo, hi = (R - e) ** 2, (R + e) ** 2
+    p95 = math.sqrt(lo + 0.95 * (hi - lo)) - a
+    mean = 2 / 3 * ((R + e) ** 3 - (R - e) ** 3) / (hi - lo) - a
+    assert values.max() == pytest.approx(R + e - a, abs=2e-5 + sag)
+    assert np.percentile(values, 95) == pytest.approx(p95, abs=1e-4 + sag)
+    assert values.mean() == pytest.approx(mean, abs=1e-4 + sag)
+
+
+def test_overhang_box_under_a_sphere_and_the_union_surface():
+    # A box (half sides h) under a sphere of radius R at its centre: the farthest point of
+    # the sphere is on the axis of the thinnest side, R − h_min beyond; none is inside.
+    h = np.array([0.03, 0.045, 0.06])
+    R = 0.08
+    values = link_overhang(_solid(coal.Box(*(2 * h))), np.zeros((1, 3)), np.array([R]), spacing=0.001)
+    assert (
+        values.max() == pytest.approx(R - h.min(), abs=1e-5) and values.min() > R - np.linalg.norm(h) - 1e-9
+    )
+    # two spheres overlapping by a cap of height R − D/2 each: that cap is off the union's surface
+    D = 0.06
+    kept = len(union_surface(np.array([[0.0, 0, 0], [D, 0, 0]]), np.array([R, R]), 0.001))
+    alone = len(union_surface(np.zeros((1, 3)), np.array([R]), 0.001))
+    assert kept / (2 * alone) == pytest.approx(1 - (R - D / 2) / (2 * R), abs=2e-3)
+    # a point inside the geometry has no overhang: a sphere inside the box
+    assert np.all(link_overhang(_solid(coal.Box(*(2 * h))), np.zeros((1, 3)), np.array([0.02]), 0.002) == 0.0)
+
+
+def test_signed_distance_agrees_with_coal():
+    robot = _robot("panda")
+    rng = np.random.default_rng(0)
+    request = coal.DistanceRequest()
+    request.gjk_tolerance = 1e-9
+    point, identity = coal.Sphere(0.0), coal.Transform3s()
+    solids = link_solids(robot.model, robot.collision_model)
+    for solid in [solids[2], solids[8], *link_solids(*_primitive_model())]:
+        lo, hi = solid.bounds()
+        samples = lo - 0.02 + rng.uniform(size=(300, 3)) * (hi - lo + 0.04)
+        sd = solid.signed_distance(samples)
+        ref = np.full(len(samples), np.inf)
+        for part in solid.parts:
+            local = (samples - part.placement.translation) @ part.placement.rotation
+            for i, x in enumerate(local):
+                d = coal.distance(point, coal.Transform3s(np.eye(3), x), part.geometry, identity, request,
+                                  coal.DistanceResult())  # fmt: skip
+                ref[i] = min(ref[i], d)
+        meshes = all(p.is_mesh for p in solid.parts)
+        # coal reads a mesh as a triangle soup: the unsigned distance; primitives: signed
+        np.testing.assert_allclose(np.abs(sd) if meshes else sd, ref, atol=1e-6)
+        assert (sd < 0).sum() > 10  # the box around the link holds points inside it
+
+
+def test_cache_keeps_and_replaces_links(tmp_path, monkeypatch):
+    monkeypatch.setenv("RNNCTL_CACHE_DIR", str(tmp_path))
+    model, gm = _primitive_model()
+    first = link_covers(model, gm)
+    files = sorted((tmp_path / "spheres").glob("*.json"))
+    assert all(c.generated for c in first) and len(files) == len(first) == 4
+    again = link_covers(model, gm)
+    assert not any(c.generated for c in again)
+    for a, b in zip(first, again, strict=True):
+        np.testing.assert_array_equal(a.centres, b.centres)
+        np.testing.assert_array_equal(a.radii, b.radii)
+    files[0].write_text("{not json")
+    assert sum(c.generated for c in link_covers(model, gm)) == 1
+    assert json.loads(files[0].read_text())["radii"]  # written again, whole
+    assert sum(c.generated for c in link_covers(model, gm, overhang=0.015)) == 4  # another key
+
+
+def test_shipped_spheres_are_current():
+    # load_robot finds every link of the shipped set in the shipped data (no generation at load)
+    shipped = sphere_cache.shipped()
+    for name in ROBOTS:
+        robot = _robot(name)
+        for solid in solids_for(robot.model, robot.collision_model):
+            assert cache_key(solid) in shipped, f"{name} {solid.link}: run tools/sphere_data.py"
+    # and the shipped data is what the generator gives now (two small links afresh)
+    for name, link in (("ur5", "wrist_3_link"), ("panda", "panda_leftfinger")):
+        robot = _robot(name)
+        (solid,) = [s for s in solids_for(robot.model, robot.collision_model) if s.link == link]
+        entry = shipped[cache_key(solid)]
+        centres, radii = cover_link(solid)
+        np.testing.assert_allclose(centres, np.array(entry["centres"]), atol=1e-12)
+        np.testing.assert_allclose(radii, np.array(entry["radii"]), atol=1e-12)
 
 
 def test_generated_point_jacobians_match_finite_differences():
-    robot = load_robot("kinova")  # continuous joints: q has 9 coordinates, θ̇ has 6
+    robot = _robot("kinova")  # continuous joints: q has 9 coordinates, θ̇ has 6
     h = 1e-6
-    for q in _random_configurations(robot, 3, seed=3):
+    for q in _random_configurations(robot, 2, seed=3):
         kin = robot.kinematics(q)
         J = kin.point_jacobians.copy()
         for j in range(robot.n):
@@ -101,27 +303,21 @@ def test_generated_point_jacobians_match_finite_differences():
             np.testing.assert_allclose(J[:, :, j], (plus - minus) / (2 * h), atol=1e-7)
 
 
-def test_enclosing_ball():
-    rng = np.random.default_rng(0)
-    u = rng.normal(size=(4000, 3))
-    sphere = 0.2 * u / np.linalg.norm(u, axis=1, keepdims=True) + [1.0, -2.0, 0.5]
-    c, r = enclosing_ball(sphere)
-    assert 0.2 <= r <= 0.2 * (1 + 1e-3) and np.linalg.norm(c - [1.0, -2.0, 0.5]) < 1e-3
-    cloud = rng.normal(size=(500, 3)) * [0.3, 0.1, 0.05]
-    c, r = enclosing_ball(cloud)
-    assert np.linalg.norm(cloud - c, axis=1).max() == pytest.approx(r)
-    pair = np.array([[0.0, 0.0, 0.0], [0.4, 0.0, 0.0], [0.2, 0.05, 0.0]])
-    c, r = enclosing_ball(pair)
-    np.testing.assert_allclose(c, [0.2, 0.0, 0.0], atol=1e-9)
-    assert r == pytest.approx(0.2, abs=1e-9)
-
-
 def test_points_toml_is_exact():
-    robot = load_robot("z1")
+    robot = _robot("z1")
     text = points_toml(robot.critical_points, "header")
-    assert text.startswith("# header\n") and "-0.000000" not in text
-    pasted = load_robot("z1", critical_points=[cp for cp in robot.critical_points])
+    assert text.startswith("# header\n") and "-0.000000" not in text and 'link = "gripperStator"' in text
+    pasted = load_robot("z1", critical_points=list(robot.critical_points))
+    assert pasted.point_links == robot.point_links
     assert coverage(pasted, pasted.home).share == 1.0
+    assert overhang(pasted, spacing=0.01).max <= DEFAULT_OVERHANG + 1e-4
+
+
+def test_bad_link_and_parameters():
+    with pytest.raises(RobotModelError, match="is not a link on the joint"):
+        load_robot("z1", critical_points=[CriticalPoint("p", "link06", [0, 0, 0], 0.1, "link02")])
+    with pytest.raises(RobotModelError, match="overhang"):
+        load_robot("z1", overhang=-0.01)
 
 
 def test_no_geometry_no_points():

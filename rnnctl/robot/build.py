@@ -151,9 +151,12 @@ def _points(spec: RobotSpec, model: pin.Model, collision: pin.GeometryModel | No
             "critical_points",
         )
     key = (str(spec.urdf), spec.locked_joints, spec.locked_positions, spec.point_spacing, spec.max_radius)
+    key += (spec.overhang, spec.include_fixed)
     if cacheable and key in _POINTS_CACHE:
         return list(_POINTS_CACHE[key])
-    points = generated_points(model, collision, spec.point_spacing, spec.max_radius)
+    points = generated_points(
+        model, collision, spec.point_spacing, spec.max_radius, spec.overhang, spec.include_fixed
+    )
     if cacheable:
         _POINTS_CACHE[key] = points
     return list(points)

@@ -64,6 +64,24 @@ def _coverage_line(robot, samples: int = 3) -> str:
     )
 
 
+def _overhang_line(robot) -> str:
+    from rnnctl.robot.overhang import overhang
+
+    if robot.collision_model is None:
+        return "no collision geometry: overhang not measured"
+    o = overhang(robot)
+    bare = f"; {len(o.bare)} points on links without geometry not measured" if o.bare else ""
+    return (
+        f"overhang beyond the collision geometry: p95 {o.p95 * 1000:.1f} mm, max {o.max * 1000:.1f} mm "
+        f"({o.samples} samples on the spheres' outer surface{bare})"
+    )
+
+
+def _counts(robot) -> str:
+    fixed = int(robot.fixed_points.sum())
+    return f"{robot.a} critical points ({robot.a - fixed} on moving links, {fixed} fixed to the base)"
+
+
 def cmd_robot(args) -> int:
     """Describe one robot; print its critical points as TOML; draw them."""
     from rnnctl.robot.loading import load_robot
@@ -73,12 +91,14 @@ def cmd_robot(args) -> int:
     if not folder.is_dir():  # checked before the work, not after
         raise InvalidInput(f"--figure {args.figure!r}: folder {str(folder)!r} does not exist")
     overrides = {} if args.spacing is None else {"point_spacing": args.spacing}
+    if args.overhang is not None:
+        overrides["overhang"] = args.overhang
     robot = load_robot(args.name, **overrides)
     if args.points:
         header = (
-            f"{robot.name}: {robot.a} critical points (task frame {robot.task_frame})\n"
-            f"{_coverage_line(robot)}\n"
-            "Geometry fixed to the base (parent joint 0) is not covered: it never moves."
+            f"{robot.name}: {_counts(robot)}, task frame {robot.task_frame}\n"
+            f"{_coverage_line(robot)}\n{_overhang_line(robot)}\n"
+            "Points fixed to the base (parent joint 0) have a zero Jacobian: immovable bodies."
         )
         sys.stdout.write(points_toml(robot.critical_points, header))
     if args.figure:
@@ -88,10 +108,11 @@ def cmd_robot(args) -> int:
         print(f"figure in {path}", file=sys.stderr if args.points else sys.stdout)
     if not (args.points or args.figure):
         print(f"{robot.name}: nq = {robot.nq}, nv = {robot.n}, task frame {robot.task_frame}")
-        print(f"  {robot.a} critical points")
+        print(f"  {_counts(robot)}")
         print(f"  joints: {', '.join(robot.joint_names)}")
         print(f"  home: {np.array2string(robot.joint_angles(robot.home), precision=4)} [rad]")
         print(f"  {_coverage_line(robot)}")
+        print(f"  {_overhang_line(robot)}")
         if robot.source is not None:
             print(f"  urdf: {robot.source}")
     return 0
@@ -111,5 +132,8 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--figure", metavar="FILE", help="draw the points over the collision geometry (PNG)")
     p.add_argument(
         "--spacing", type=float, default=None, metavar="M", help="point_spacing for generated points [m]"
+    )
+    p.add_argument(
+        "--overhang", type=float, default=None, metavar="M", help="overhang bound for generated points [m]"
     )
     p.set_defaults(func=cmd_robot)

@@ -5,7 +5,8 @@
 counts the share of geometry points that lie in the union of the spheres. The points are
 the mesh vertices and, with ``surface_samples > 0``, random points on the true surfaces
 (mesh triangles, and primitives sampled analytically, not through their polyhedra).
-Geometry fixed to the world (the base) is left out, as :mod:`rnnctl.robot.spheres` leaves it.
+Geometry fixed to the world (the base, parent joint 0) counts when the robot has points on
+it (generated with ``include_fixed``, the default), else it is left out.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from typing import NamedTuple
 import coal
 import numpy as np
 import pinocchio as pin
+from scipy.spatial import cKDTree
 
 from rnnctl.exceptions import RobotModelError
 from rnnctl.robot.robot import Robot
@@ -22,12 +24,12 @@ from rnnctl.robot.tessellation import mesh_vertices, triangles
 
 
 class Coverage(NamedTuple):
-    """Coverage of the moving collision geometry at one configuration.
+    """Coverage of the collision geometry at one configuration.
 
     Attributes:
         share: Share of the points inside the union of spheres, in [0, 1].
         points: Number of points tested.
-        worst: Largest distance of a point outside every sphere [m] (≤ 0 if all are inside).
+        worst: Largest distance of a point outside every sphere [m] (0 if all are inside).
     """
 
     share: float
@@ -100,9 +102,14 @@ def geometry_points(
 
 
 def coverage(
-    robot: Robot, q: np.ndarray, surface_samples_per_object: int = 0, seed: int = 0, tolerance: float = 1e-9
+    robot: Robot,
+    q: np.ndarray,
+    surface_samples_per_object: int = 0,
+    seed: int = 0,
+    tolerance: float = 1e-9,
+    include_fixed: bool | None = None,
 ) -> Coverage:
-    """Share of the moving collision geometry's points inside the union of critical-point spheres.
+    """Share of the collision geometry's points inside the union of critical-point spheres.
 
     Args:
         robot: A robot with a collision model.
@@ -110,6 +117,8 @@ def coverage(
         surface_samples_per_object: Random surface points added per geometry object.
         seed: Seed of those samples.
         tolerance: A point counts as inside when within ``radius + tolerance`` [m].
+        include_fixed: Count the geometry fixed to the base (parent joint 0); None: when
+            the robot has critical points there (:attr:`Robot.fixed_points`).
     """
     gm = robot.collision_model
     if gm is None:
@@ -118,17 +127,27 @@ def coverage(
     q = robot.check_configuration(q)
     pin.updateGeometryPlacements(robot.model, data, gm, gdata, q)
     pin.updateFramePlacements(robot.model, data)
+    if include_fixed is None:
+        include_fixed = bool(robot.fixed_points.any())
     rng = np.random.default_rng(seed)
     world = []
     for i, go in enumerate(gm.geometryObjects):
-        if go.parentJoint == 0:
+        if go.parentJoint == 0 and not include_fixed:
             continue
         p = geometry_points(go.geometry, surface_samples_per_object, rng)
         M = gdata.oMg[i]
         world.append(p @ M.rotation.T + M.translation)
     points = np.concatenate(world)
     centres = np.array([data.oMf[f].translation for f in robot.point_frame_ids])
-    gap = np.full(len(points), np.inf)
+    inside = np.zeros(len(points), dtype=bool)
+    tree = cKDTree(points)
     for c, r in zip(centres, robot.radii, strict=True):
-        gap = np.minimum(gap, np.linalg.norm(points - c, axis=1) - r)
-    return Coverage(float(np.mean(gap <= tolerance)), len(points), float(gap.max()))
+        inside[tree.query_ball_point(c, r + tolerance)] = True
+    outside = points[~inside]
+    worst = 0.0
+    if len(outside):
+        gap = np.full(len(outside), np.inf)
+        for c, r in zip(centres, robot.radii, strict=True):
+            gap = np.minimum(gap, np.linalg.norm(outside - c, axis=1) - r)
+        worst = float(gap.max())
+    return Coverage(float(inside.mean()), len(points), worst)

@@ -23,12 +23,18 @@ class CriticalPoint:
         frame: Name of the Pinocchio frame the point is attached to.
         offset: Position of the point in that frame, shape (3,), in [m].
         radius: Body margin around the point in [m]; clearance is measured from it.
+        link: The URDF link whose body the sphere stands for, when it is not the link of
+            ``frame`` (the BODY frame at or above it): generated points of a link whose
+            frame name is ambiguous (z1's ``gripperStator`` names a joint frame and a body)
+            hang on another frame of the same joint and name their link here. ``None``:
+            the link of ``frame``.
     """
 
     name: str
     frame: str
     offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
     radius: float = 0.0
+    link: str | None = None
 
     def __post_init__(self) -> None:
         offset = np.asarray(self.offset, dtype=float).reshape(-1)
@@ -39,6 +45,10 @@ class CriticalPoint:
         if not np.isfinite(self.radius) or self.radius < 0:
             raise RobotModelError(
                 f"critical point {self.name!r}: radius must be >= 0 [m], got {self.radius!r}"
+            )
+        if self.link is not None and not (isinstance(self.link, str) and self.link):
+            raise RobotModelError(
+                f"critical point {self.name!r}: link must be a link name, got {self.link!r}"
             )
         object.__setattr__(self, "offset", offset)
         object.__setattr__(self, "radius", float(self.radius))

@@ -103,7 +103,10 @@ def support_mask(model: pin.Model, joint: int) -> np.ndarray:
 class FrameLayout:
     """Where each tracked point sits: its parent joint and its placement in that joint.
 
-    Row 0 is the task frame, rows 1… the critical points (as added to the model).
+    Row 0 is the task frame, rows 1… the critical points (as added to the model). A point on
+    a frame fixed to the world (parent joint 0: the base and what is welded to it) has an
+    empty support mask, hence a zero Jacobian, and its placement is its world position
+    (``oMi[0]`` is the identity); the task frame must move.
 
     Attributes:
         ints: Shape (f, 1 + nv), int64: the parent joint, then the support mask (the
@@ -118,7 +121,7 @@ class FrameLayout:
         self.floats = np.zeros((f, 12))
         for k, fid in enumerate(frame_ids):
             frame = model.frames[fid]
-            if frame.parentJoint == 0:
+            if frame.parentJoint == 0 and k == 0:
                 raise RobotModelError(f"frame {frame.name!r} is fixed to the world: it cannot be controlled")
             self.ints[k, 0] = frame.parentJoint
             self.ints[k, 1:] = support_mask(model, frame.parentJoint)

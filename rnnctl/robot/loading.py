@@ -91,8 +91,8 @@ def load_robot(
         **overrides: Any key of a robot specification, checked like one: ``task_frame``,
             ``task_offset``, ``task_axes``, ``locked_joints``, ``locked_positions``,
             ``critical_points`` (CriticalPoint objects or tables, or ``"generated"``),
-            ``extra_points``, ``point_spacing``, ``max_radius``, ``home``, ``name``,
-            ``description``.
+            ``extra_points``, ``point_spacing``, ``max_radius``, ``overhang``,
+            ``include_fixed``, ``home``, ``name``, ``description``.
 
     Raises:
         RobotModelError: Unknown robot (the message lists the available names), a missing or

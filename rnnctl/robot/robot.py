@@ -126,6 +126,16 @@ class Robot:
             self._add_point_frame(f"rnnctl_cp_{cp.name}", cp.frame, cp.offset, f"critical point {cp.name!r}")
             for cp in self.critical_points
         ]
+        #: Per critical point, the URDF link (BODY frame) whose body it stands for.
+        self.point_links = tuple(
+            self._point_link(cp, fid)
+            for cp, fid in zip(self.critical_points, self.point_frame_ids, strict=True)
+        )
+        #: Per critical point, True when no joint moves it (its frame hangs on joint 0, the
+        #: world: the base and what is welded to it): an immovable body, zero Jacobian.
+        self.fixed_points = np.array(
+            [self.model.frames[f].parentJoint == 0 for f in self.point_frame_ids], dtype=bool
+        )
         self.data = self.model.createData()
         self.radii = np.array([cp.radius for cp in self.critical_points], dtype=float)
         self.layout = FrameLayout(self.model, [self.task_frame_id, *self.point_frame_ids])
@@ -172,6 +182,18 @@ class Robot:
         return self.model.addFrame(
             pin.Frame(new_name, parent.parentJoint, fid, placement, pin.FrameType.OP_FRAME)
         )
+
+    def _point_link(self, cp: CriticalPoint, fid: int) -> str:
+        joint = self.model.frames[fid].parentJoint
+        if cp.link is None:
+            return self.model.frames[body_frame(self.model, fid)].name
+        bodies = [f for f in self.model.frames if f.name == cp.link and f.type == pin.FrameType.BODY]
+        if len(bodies) != 1 or bodies[0].parentJoint != joint:
+            raise RobotModelError(
+                f"{self.name}: critical point {cp.name!r}: link {cp.link!r} is not a link on the joint "
+                f"{self.model.names[joint]!r} of its frame {cp.frame!r}"
+            )
+        return cp.link
 
     @property
     def visual_model(self) -> pin.GeometryModel | None:
@@ -319,6 +341,30 @@ def frame_id(model: pin.Model, name: str, context: str = "") -> int:
         for i in matches
     )
     raise InvalidFrame(name, valid, context, ambiguous=f"{len(matches)} frames share that name ({kinds})")
+
+
+def body_frame(model: pin.Model, frame: int) -> int:
+    """The BODY frame (URDF link) that ``frame`` moves with: itself, or the nearest above it on its joint.
+
+    A joint frame's link is its child body (the body frame that hangs on it).
+    """
+    joint = model.frames[frame].parentJoint
+    f = frame
+    while model.frames[f].type != pin.FrameType.BODY:
+        parent = model.frames[f].parentFrame
+        if (
+            model.frames[f].type == pin.FrameType.JOINT
+            or parent == f
+            or model.frames[parent].parentJoint != joint
+        ):
+            children = [
+                i
+                for i, c in enumerate(model.frames)
+                if c.parentFrame == f and c.type == pin.FrameType.BODY and c.parentJoint == joint and i != f
+            ]
+            return children[0] if children else f
+        f = parent
+    return f
 
 
 def model_from_urdf(path: str | Path) -> pin.Model:

@@ -8,7 +8,7 @@ specifications", lists every key)::
     task_frame = "tool0"
     home = [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0]
     critical_points = "generated"       # the default; or [[critical_points]] tables
-    point_spacing = 0.08                # [m], for generated points
+    overhang = 0.01                     # [m], bound on generated spheres beyond the geometry
     [[extra_points]]                    # added to the critical points
     name = "tool"
     frame = "tool0"
@@ -31,7 +31,7 @@ import numpy as np
 from rnnctl.exceptions import RobotModelError
 from rnnctl.reader import REQUIRED, TableReader
 from rnnctl.robot.critical_points import CriticalPoint
-from rnnctl.robot.spheres import DEFAULT_MAX_RADIUS, DEFAULT_SPACING
+from rnnctl.robot.spheres import DEFAULT_MAX_RADIUS, DEFAULT_OVERHANG, DEFAULT_SPACING
 
 #: Value of ``critical_points`` asking for points generated from the collision geometry.
 GENERATED = "generated"
@@ -69,8 +69,13 @@ class RobotSpec:
         critical_points: Hand-written points, or ``None`` for points generated from the
             collision geometry.
         extra_points: Points added to the critical points (generated or not).
-        point_spacing: Maximum slab width of generated points [m].
-        max_radius: Radius above which a generated sphere is split [m].
+        point_spacing: Step of the grid of candidate centres inside each link, for generated
+            points [m] (finer: fewer spheres, longer generation).
+        max_radius: Largest radius of a generated sphere [m].
+        overhang: Bound on how far a generated sphere reaches beyond its link's collision
+            geometry [m].
+        include_fixed: Generate spheres on the links fixed to the base (parent joint 0)
+            too: immovable bodies, zero Jacobian.
         home: Default configuration: joint angles (n) or coordinates (nq), an SRDF
             ``group_state`` name, or ``None`` (the zero configuration, moved into the limits).
     """
@@ -89,6 +94,8 @@ class RobotSpec:
     extra_points: tuple[CriticalPoint, ...] = ()
     point_spacing: float = DEFAULT_SPACING
     max_radius: float = DEFAULT_MAX_RADIUS
+    overhang: float = DEFAULT_OVERHANG
+    include_fixed: bool = True
     home: tuple[float, ...] | str | None = None
 
 
@@ -111,15 +118,23 @@ def _file(r: TableReader, key: str, base: Path | None, default: Any = None) -> P
 
 
 def read_point(r: TableReader) -> CriticalPoint:
-    """A critical point from its table: name, frame, offset? [m], radius? [m]."""
+    """A critical point from its table: name, frame, offset? [m], radius? [m], link?."""
     point = CriticalPoint(
         r.string("name", REQUIRED),
         r.string("frame", REQUIRED),
         r.vector("offset", [0.0, 0.0, 0.0], 3, "m"),
         r.number("radius", 0.0, "m", nonnegative=True),
+        r.string("link", None),
     )
     r.finish()
     return point
+
+
+def _flag(r: TableReader, key: str, default: bool) -> bool:
+    value = r.raw(key, default)
+    if not isinstance(value, bool):
+        raise r.error(key, f"expected true or false, got {value!r}")
+    return value
 
 
 def _home(r: TableReader) -> tuple[float, ...] | str | None:
@@ -177,6 +192,8 @@ def parse_spec(
         extra_points=extra,
         point_spacing=r.number("point_spacing", DEFAULT_SPACING, "m", positive=True),
         max_radius=r.number("max_radius", DEFAULT_MAX_RADIUS, "m", positive=True),
+        overhang=r.number("overhang", DEFAULT_OVERHANG, "m", positive=True),
+        include_fixed=_flag(r, "include_fixed", True),
         home=_home(r),
     )
     r.finish()
@@ -194,6 +211,7 @@ def as_table_values(overrides: Mapping[str, Any]) -> dict[str, Any]:
         if key in ("critical_points", "extra_points") and isinstance(value, (list, tuple)):
             value = [
                 {"name": p.name, "frame": p.frame, "offset": p.offset.tolist(), "radius": p.radius}
+                | ({} if p.link is None else {"link": p.link})
                 if isinstance(p, CriticalPoint)
                 else p
                 for p in value

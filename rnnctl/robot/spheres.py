@@ -1,19 +1,40 @@
-r"""Critical points from collision geometry: each moving link covered by spheres.
+r"""Critical points from collision geometry: every link covered by spheres that stay close to it.
 
 The collision geometry of a robot (a Pinocchio ``GeometryModel``: coal meshes and
-primitives) becomes critical points A_i of §2.1 with radii r_i such that the union of the
-spheres (A_i, r_i) contains the geometry. Per joint, the geometry objects it carries are
-merged into one triangle mesh in the joint frame (:mod:`rnnctl.robot.tessellation`: meshes
-as they are, primitives by enclosing polyhedra), cut into triangles with edges of at most
-spacing/4. The triangles are split, by their centroids, into slabs across the principal
-axis (PCA) of the link, each at most ``spacing`` wide; each slab gets a small enclosing
-sphere of its triangles' vertices (radius = the largest distance from the centre, so
-coverage is exact, triangles included, as spheres are convex). A slab whose sphere is
-larger than ``max_radius`` (an L-shaped link's corner, a plate) is cut again across its own
-principal axis.
+primitives) becomes critical points A_i of §2.1 with radii r_i such that, link by link,
 
-Geometry fixed to the world (parent joint 0, the robot's base) is skipped: it never moves,
-so no joint velocity can change its clearance, and its rows (8) would be constant.
+- **coverage**: the union of the link's spheres contains its whole collision surface, and
+- **overhang ≤ δ by construction** (``overhang``, default 1 cm): no point of a sphere lies
+  farther than δ from the link's geometry.
+
+Construction, per URDF link (:class:`~rnnctl.robot.solids.LinkSolid`: its geometry in the
+link frame, with an exact signed distance sd, < 0 inside):
+
+1. *Candidates.* Centres c inside the solid: a grid of step ``point_spacing`` over the link,
+   and points at depths ¼δ … 2δ below an even sample of its surface (thin parts, edges).
+   Each gets the radius R(c) = δ − sd(c) (at most ``max_radius``). The ball of radius
+   −sd(c) around c lies inside the solid, so every point of (c, R) is within δ of it: this
+   is the whole overhang argument, and it holds for any c.
+2. *Cover.* The link's surface (meshes as they are, boxes exactly, curved primitives by
+   circumscribing polyhedra with their gap as a margin) is cut to triangles with edges of
+   at most δ/2. A ball *holds* a triangle when it holds its three vertices (with the
+   margin): a ball is convex, so it holds the whole triangle. The greedy set cover
+   (:mod:`rnnctl.robot.sphere_cover`) takes the candidate that holds the most uncovered
+   area until every triangle is held; triangles no candidate holds (rare) get candidates at
+   their own centroids, which always hold them. Redundant balls are dropped.
+3. *Shrink.* Each triangle goes to the chosen ball where it reaches least beyond the ball
+   inscribed there; each ball shrinks to the farthest triangle it keeps (still ≤ R(c)).
+
+Sharp edges cost the most: a ball that holds a right-angled edge reaches √2·ρ to it from
+depth ρ, so with R = ρ + δ it holds about 2.8δ of edge. Sphere counts therefore follow the
+edge length of the meshes (tens per link, hundreds per arm at δ = 1 cm; README "Robot
+specifications").
+
+Spheres keep their link: a point hangs on the link's BODY frame (or, where that name is
+ambiguous, on another frame of the same joint with ``link`` naming it). Links fixed to the
+base (parent joint 0) are covered too (``include_fixed``): their points have a zero
+Jacobian, immovable bodies (:attr:`Robot.fixed_points`). Results are cached per link
+(:mod:`rnnctl.robot.sphere_cache`), the catalogue arms' shipped with rnnctl.
 """
 
 from __future__ import annotations
@@ -22,189 +43,281 @@ import math
 from collections.abc import Sequence
 from typing import NamedTuple
 
-import coal
 import numpy as np
 import pinocchio as pin
 
 from rnnctl.exceptions import RobotModelError
+from rnnctl.robot import sphere_cache
 from rnnctl.robot.critical_points import CriticalPoint
-from rnnctl.robot.robot import frame_id
-from rnnctl.robot.tessellation import subdivide, triangles
+from rnnctl.robot.solids import LinkSolid, Surface, link_solids
+from rnnctl.robot.sphere_cache import link_key
+from rnnctl.robot.sphere_cover import assign, greedy_cover, incidence, prune, vertex_grid
 
-#: Default maximum slab width along a link's principal axis [m]; see README "Robot specifications".
-DEFAULT_SPACING = 0.08
-#: Default radius above which a slab's sphere is split across [m].
+#: Default bound on how far a generated sphere reaches beyond the collision geometry [m].
+DEFAULT_OVERHANG = 0.01
+#: Default step of the grid of candidate centres inside each link [m].
+DEFAULT_SPACING = 0.01
+#: Default largest radius of a generated sphere [m].
 DEFAULT_MAX_RADIUS = 0.1
+#: Depths of the candidate centres below sampled surface points, in units of the overhang bound.
+_LADDER = (0.25, 0.5, 1.0, 2.0)
 
 
 class Sphere(NamedTuple):
-    """A covering sphere in the frame of its joint.
+    """A covering sphere in the frame of its link.
 
     Attributes:
-        joint: Index of the Pinocchio joint that carries it.
-        center: Centre in the joint frame, shape (3,), in [m].
+        link: Name of the URDF link (its BODY frame) whose geometry the sphere covers.
+        frame: Id of that frame in the Pinocchio model.
+        joint: Index of the Pinocchio joint that carries it (0: fixed to the base).
+        center: Centre in the link frame, shape (3,), in [m].
         radius: Radius in [m].
     """
 
+    link: str
+    frame: int
     joint: int
     center: np.ndarray
     radius: float
 
-
-def swept_radius(geometry: coal.CollisionGeometry) -> float:
-    """Coal's swept-sphere radius of a shape (its inflation) [m], 0 if it has none."""
-    get = getattr(geometry, "getSweptSphereRadius", None)
-    return float(get()) if get is not None else 0.0
-
-
-def _ball_through(boundary: list[np.ndarray]) -> tuple[np.ndarray, float]:
-    """The smallest ball with 1 to 4 points on its sphere (their circumsphere)."""
-    p0 = boundary[0]
-    if len(boundary) == 1:
-        return p0, 0.0
-    D = np.array([p - p0 for p in boundary[1:]])
-    G = D @ D.T
-    lam = np.linalg.lstsq(2 * G, np.diag(G), rcond=None)[0]
-    c = p0 + lam @ D
-    return c, float(np.linalg.norm(c - p0))
+    @property
+    def fixed(self) -> bool:
+        """True for a sphere on geometry fixed to the base (parent joint 0): an immovable body."""
+        return self.joint == 0
 
 
-def _welzl(points: np.ndarray) -> tuple[np.ndarray, float]:
-    """Minimal enclosing ball of a few points (Welzl's move-to-front recursion)."""
-    pts = list(points)
-
-    def ball(n: int, boundary: list[np.ndarray]) -> tuple[np.ndarray, float]:
-        c, r = _ball_through(boundary) if boundary else (pts[0], 0.0)
-        if len(boundary) == 4:
-            return c, r
-        for i in range(n):
-            if np.linalg.norm(pts[i] - c) > r * (1 + 1e-12) + 1e-15:
-                c, r = ball(i, [*boundary, pts[i]])
-        return c, r
-
-    return ball(len(pts), [])
+def _check(overhang: float, spacing: float, max_radius: float) -> None:
+    for name, value in (("overhang", overhang), ("point_spacing", spacing), ("max_radius", max_radius)):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise RobotModelError(f"{name} must be a positive number [m], got {value!r}")
 
 
-def enclosing_ball(points: np.ndarray, tolerance: float = 1e-3) -> tuple[np.ndarray, float]:
-    """A near-minimal ball that contains every point: (centre, radius), radius = the largest distance.
+def _normals(surface: Surface) -> tuple[np.ndarray, np.ndarray]:
+    """Triangle centroids and unit normals (either orientation) of a surface, shapes (T, 3)."""
+    a, b, c = (surface.vertices[surface.triangles[:, k]] for k in range(3))
+    n = np.cross(b - a, c - a)
+    norm = np.linalg.norm(n, axis=1, keepdims=True)
+    return (a + b + c) / 3.0, np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
 
-    The centre is that of the minimal ball (Welzl) of a core set, to which the farthest
-    point is added until every point lies within (1 + tolerance) of the core's ball. The
-    radius returned is measured on all points, so the ball always covers them, and it is
-    at most (1 + tolerance) times the minimal one.
+
+def _ladder(points: np.ndarray, normals: np.ndarray, overhang: float) -> np.ndarray:
+    """Points moved along ± their normals by the depths of :data:`_LADDER`, shape (8N, 3)."""
+    steps = np.array([s * t * overhang for t in _LADDER for s in (-1.0, 1.0)])
+    return (points[:, None, :] + steps[None, :, None] * normals[:, None, :]).reshape(-1, 3)
+
+
+def _thin_out(points: np.ndarray, cell: float) -> np.ndarray:
+    """Indices of one point per occupied cube of side ``cell`` (a cheap even subsample)."""
+    keys = np.floor(points / cell).astype(np.int64)
+    return np.unique(keys, axis=0, return_index=True)[1]
+
+
+def _candidates(
+    solid: LinkSolid, surface: Surface, overhang: float, spacing: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Candidate centres inside the link, (centres (C, 3), signed distances (C,) [m]).
+
+    A grid of step ``spacing`` over the link's bounds, and points below an even subsample
+    of the surface (one per cube of side overhang/2) at the depths of :data:`_LADDER`;
+    those inside the solid are kept.
     """
-    points = np.asarray(points, dtype=float)
-    c = 0.5 * (points.min(0) + points.max(0))
-    core = [int(np.argmax(((points - c) ** 2).sum(1)))]
-    for _ in range(500):
-        c, r = _welzl(points[core])
-        d2 = ((points - c) ** 2).sum(1)
-        far = int(np.argmax(d2))
-        if d2[far] <= (r * (1 + tolerance)) ** 2 or far in core:
-            break
-        core.append(far)
-    return c, float(math.sqrt(d2.max()))
+    lo, hi = solid.bounds()
+    axes = [np.arange(a + 0.5 * ((b - a) % spacing), b + 1e-12, spacing) for a, b in zip(lo, hi, strict=True)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    centroids, normals = _normals(surface)
+    pick = _thin_out(centroids, overhang)
+    points = np.concatenate([grid, _ladder(centroids[pick], normals[pick], overhang)])
+    sd = solid.signed_distance(points)
+    inside = sd < 0.0
+    return points[inside], sd[inside]
 
 
-def _principal_axis(points: np.ndarray) -> np.ndarray:
-    centered = points - points.mean(0)
-    return np.linalg.svd(centered, full_matrices=False)[2][0]
+def _fallback(solid: LinkSolid, surface: Surface, missing: np.ndarray, overhang: float):
+    """Candidates for triangles no candidate holds: their centroids, and points below them."""
+    centroids, normals = _normals(surface)
+    points = np.concatenate([centroids[missing], _ladder(centroids[missing], normals[missing], overhang)])
+    return points, solid.signed_distance(points)
 
 
-def cover_triangles(
-    vertices: np.ndarray, tris: np.ndarray, spacing: float, max_radius: float, _depth: int = 0
-) -> list[tuple[np.ndarray, float]]:
-    """Spheres (centre, radius) whose union contains every triangle of a mesh.
+def _index(surface: Surface, cell: float):
+    """The surface and its vertex grid as the kernels take them (:mod:`rnnctl.robot.sphere_cover`).
 
-    Each triangle goes, by its centroid, to one slab across the principal axis of the
-    centroids (slabs at most ``spacing`` wide); the slab's sphere encloses the vertices of
-    its triangles, hence (spheres being convex) the triangles themselves. A slab whose
-    sphere is larger than ``max_radius`` is cut again, in two at least, across its own axis.
-
-    Args:
-        vertices: Shape (V, 3) [m].
-        tris: Vertex indices, shape (T, 3); triangles should be small against ``spacing``
-            (:func:`~rnnctl.robot.tessellation.subdivide`).
-        spacing: Maximum slab width [m].
-        max_radius: Radius above which a slab is cut again [m].
+    Vertices are sorted by grid cell (a ball reads the cells it overlaps as contiguous runs).
     """
-    centroids = vertices[tris].mean(axis=1)
-    used = np.unique(tris)
-    if len(tris) == 1 or float(np.ptp(vertices[used], axis=0).max()) < 1e-9:
-        return [enclosing_ball(vertices[used])]
-    axis = _principal_axis(centroids)
-    t = centroids @ axis
-    lo, length = float(t.min()), float(np.ptp(t))
-    k = max(2 if _depth else 1, math.ceil(length / spacing - 1e-9))
-    slab = np.searchsorted(lo + length * np.arange(1, k) / k, t)
-    spheres = []
-    for i in range(k):
-        sel = tris[slab == i]
-        if len(sel) == 0:
-            continue
-        c, r = enclosing_ball(vertices[np.unique(sel)])
-        if r > max_radius and _depth < 4 and len(sel) > 1:
-            spheres += cover_triangles(vertices, sel, spacing, max_radius, _depth + 1)
-        else:
-            spheres.append((c, r))
-    return spheres
+    v = surface.vertices
+    lo, span = v.min(axis=0), np.ptp(v, axis=0)
+    dims = np.minimum(np.ceil(span / cell).astype(np.int64) + 1, 256)
+    cell = max(cell, float(np.max(span / dims)) * (1 + 1e-9))
+    keys = vertex_grid(v, lo, cell, dims)
+    order = np.argsort(keys, kind="stable")
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    t = rank[surface.triangles]
+    start = np.searchsorted(keys[order], np.arange(int(np.prod(dims)) + 1))
+    by_first = np.argsort(t[:, 0], kind="stable")
+    first_start = np.searchsorted(t[by_first, 0], np.arange(len(v) + 1))
+    return (np.ascontiguousarray(v[order]), surface.margin[order], t, first_start, by_first), (
+        lo,
+        cell,
+        dims,
+        start,
+    )
 
 
-def joint_meshes(geometry_model: pin.GeometryModel) -> dict[int, tuple[np.ndarray, np.ndarray, float]]:
-    """The geometry each moving joint carries, merged into one mesh in the joint frame (joint 0 skipped).
+def cover_link(
+    solid: LinkSolid,
+    overhang: float = DEFAULT_OVERHANG,
+    spacing: float = DEFAULT_SPACING,
+    max_radius: float = DEFAULT_MAX_RADIUS,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Spheres whose union holds a link's collision surface, none reaching ``overhang`` beyond it.
+
+    Every candidate centre c has the radius R = overhang − sd(c) (at most ``max_radius``):
+    the ball of radius −sd(c) lies in the solid, so every point of (c, R) is within
+    ``overhang`` of it. The greedy set cover picks candidates until every triangle of the
+    surface (cut to edges of min(overhang, max_radius)/2) is held; each triangle then goes
+    to the chosen ball where it reaches least beyond that ball's inscribed radius, and each
+    ball shrinks to the triangles it keeps.
 
     Returns:
-        joint index -> (vertices (V, 3) [m], triangles (T, 3), largest swept-sphere radius [m]).
+        (centres (S, 3) in the link frame [m], radii (S,) [m]).
+
+    Raises:
+        RobotModelError: A triangle no ball can hold (a curved primitive coarser than the bound).
     """
-    parts: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
-    swept: dict[int, float] = {}
-    for go in geometry_model.geometryObjects:
-        if go.parentJoint == 0:
-            continue
-        v, t = triangles(go.geometry)
-        M = go.placement
-        parts.setdefault(go.parentJoint, []).append((v @ M.rotation.T + M.translation, t))
-        swept[go.parentJoint] = max(swept.get(go.parentJoint, 0.0), swept_radius(go.geometry))
-    out = {}
-    for joint, meshes in sorted(parts.items()):
-        offsets = np.cumsum([0] + [len(v) for v, _ in meshes[:-1]])
-        out[joint] = (
-            np.concatenate([v for v, _ in meshes]),
-            np.concatenate([t + o for (_, t), o in zip(meshes, offsets, strict=True)]),
-            swept[joint],
+    _check(overhang, spacing, max_radius)
+    step = min(overhang, max_radius) / 2
+    surface = solid.surface(step)
+    nt = len(surface.triangles)
+    weight = surface.area + 1e-3 * float(surface.area.mean())
+    centres, sd = _candidates(solid, surface, overhang, spacing)
+    radii = np.minimum(overhang - sd, max_radius)
+    mesh, grid = _index(surface, max(float(np.median(radii)) if len(radii) else step, step))
+    covered = np.zeros(nt, dtype=bool)
+    inc_start, inc = incidence(mesh, grid, centres, radii)
+    chosen = greedy_cover(weight, covered, inc_start, inc)
+    if not covered.all():
+        extra, extra_sd = _fallback(solid, surface, np.flatnonzero(~covered), overhang)
+        keep = extra_sd < overhang
+        centres, sd = np.concatenate([centres, extra[keep]]), np.concatenate([sd, extra_sd[keep]])
+        radii = np.minimum(overhang - sd, max_radius)
+        covered[:] = False
+        inc_start, inc = incidence(mesh, grid, centres, radii)
+        chosen = greedy_cover(weight, covered, inc_start, inc)
+    if not covered.all():
+        bad = surface.vertices[surface.triangles[np.flatnonzero(~covered)[0]]]
+        raise RobotModelError(
+            f"link {solid.link!r}: no sphere within overhang {overhang} m of the geometry holds the "
+            f"triangle {np.round(bad, 4).tolist()} (a primitive too coarsely tessellated?)"
         )
+    chosen = prune(nt, inc_start, inc, chosen)
+    shrunk, _ = assign(nt, mesh, grid, centres, radii, -sd, chosen)
+    used = np.flatnonzero(shrunk > 0)
+    return centres[chosen[used]], shrunk[used]
+
+
+def solids_for(model: pin.Model, geometry_model: pin.GeometryModel, overhang: float = DEFAULT_OVERHANG):
+    """The link solids the generator covers for the bound ``overhang`` (primitives' polyhedra
+    within overhang/20 of their true surfaces)."""
+    return link_solids(model, geometry_model, tolerance=overhang / 20)
+
+
+def cache_key(
+    solid: LinkSolid,
+    overhang: float = DEFAULT_OVERHANG,
+    spacing: float = DEFAULT_SPACING,
+    max_radius: float = DEFAULT_MAX_RADIUS,
+) -> str:
+    """The :mod:`~rnnctl.robot.sphere_cache` key of a link's spheres for these parameters."""
+    return link_key(solid, overhang=overhang, spacing=spacing, max_radius=max_radius, tolerance=overhang / 20)
+
+
+class LinkCover(NamedTuple):
+    """The spheres of one link and where they came from.
+
+    Attributes:
+        solid: The link's geometry.
+        key: Its :func:`~rnnctl.robot.sphere_cache.link_key`.
+        centres: Sphere centres in the link frame, shape (S, 3) [m].
+        radii: Radii, shape (S,) [m].
+        generated: True if generated now, False if taken from the cache or shipped data.
+    """
+
+    solid: LinkSolid
+    key: str
+    centres: np.ndarray
+    radii: np.ndarray
+    generated: bool
+
+
+def link_covers(
+    model: pin.Model,
+    geometry_model: pin.GeometryModel,
+    overhang: float = DEFAULT_OVERHANG,
+    spacing: float = DEFAULT_SPACING,
+    max_radius: float = DEFAULT_MAX_RADIUS,
+    include_fixed: bool = True,
+    cache: bool = True,
+) -> list[LinkCover]:
+    """The spheres of every link with collision geometry (:func:`cover_link`), in frame order.
+
+    Args:
+        model: The kinematic model.
+        geometry_model: Its collision geometry.
+        overhang: Bound on how far a sphere reaches beyond its link's geometry [m].
+        spacing: Step of the grid of candidate centres [m].
+        max_radius: Largest sphere radius [m].
+        include_fixed: Cover the links fixed to the base (parent joint 0) too.
+        cache: Take a link's spheres from :mod:`rnnctl.robot.sphere_cache` when it has
+            them (and store those generated); False: generate every link.
+    """
+    _check(overhang, spacing, max_radius)
+    out = []
+    for solid in solids_for(model, geometry_model, overhang):
+        if solid.fixed and not include_fixed:
+            continue
+        key = cache_key(solid, overhang, spacing, max_radius)
+        found = sphere_cache.lookup(key) if cache else None
+        if found is None:
+            centres, radii = cover_link(solid, overhang, spacing, max_radius)
+            if cache:
+                sphere_cache.store(key, solid.link, centres, radii)
+            out.append(LinkCover(solid, key, centres, radii, True))
+        else:
+            out.append(LinkCover(solid, key, *found, False))
     return out
 
 
 def covering_spheres(
+    model: pin.Model,
     geometry_model: pin.GeometryModel,
+    overhang: float = DEFAULT_OVERHANG,
     spacing: float = DEFAULT_SPACING,
     max_radius: float = DEFAULT_MAX_RADIUS,
+    include_fixed: bool = True,
+    cache: bool = True,
 ) -> list[Sphere]:
-    """Spheres covering the geometry of every moving joint, in joint frames.
-
-    Triangles are first cut to edges of at most ``spacing / 4``.
-    """
-    if not (math.isfinite(spacing) and spacing > 0 and math.isfinite(max_radius) and max_radius > 0):
-        raise RobotModelError(
-            f"point_spacing and max_radius must be positive [m], got {spacing!r}, {max_radius!r}"
-        )
-    out = []
-    for joint, (vertices, tris, swept) in joint_meshes(geometry_model).items():
-        v, t = subdivide(vertices, tris, spacing / 4)
-        out += [Sphere(joint, c, r + swept) for c, r in cover_triangles(v, t, spacing, max_radius)]
-    return out
+    """Spheres covering the collision geometry of every link, in link frames (:func:`link_covers`)."""
+    covers = link_covers(model, geometry_model, overhang, spacing, max_radius, include_fixed, cache)
+    return [
+        Sphere(c.solid.link, c.solid.frame, c.solid.joint, centre, float(r))
+        for c in covers
+        for centre, r in zip(c.centres, c.radii, strict=True)
+    ]
 
 
-def _frame_for_joint(model: pin.Model, geometry_model: pin.GeometryModel, joint: int) -> int:
-    """A uniquely named frame on ``joint``: the first geometry's link frame if its name is unique."""
+def _attach_frame(model: pin.Model, sphere: Sphere) -> int:
+    """The link's frame if its name is unique, else the first uniquely named frame on its joint."""
     names = [f.name for f in model.frames]
-    preferred = [go.parentFrame for go in geometry_model.geometryObjects if go.parentJoint == joint]
-    others = [i for i, f in enumerate(model.frames) if f.parentJoint == joint]
-    for fid in [*preferred, *others]:
-        if fid < len(names) and model.frames[fid].parentJoint == joint and names.count(names[fid]) == 1:
+    if names.count(model.frames[sphere.frame].name) == 1:
+        return sphere.frame
+    for fid, f in enumerate(model.frames):
+        if f.parentJoint == sphere.joint and names.count(f.name) == 1:
             return fid
-    raise RobotModelError(f"joint {model.names[joint]!r} has no uniquely named frame to attach points to")
+    raise RobotModelError(
+        f"link {model.frames[sphere.frame].name!r}: no uniquely named frame on joint "
+        f"{model.names[sphere.joint]!r} to attach its points to"
+    )
 
 
 def generated_points(
@@ -212,24 +325,28 @@ def generated_points(
     geometry_model: pin.GeometryModel,
     spacing: float = DEFAULT_SPACING,
     max_radius: float = DEFAULT_MAX_RADIUS,
+    overhang: float = DEFAULT_OVERHANG,
+    include_fixed: bool = True,
 ) -> list[CriticalPoint]:
-    """Critical points (name, frame, offset, radius) covering the robot's moving collision geometry.
+    """Critical points (name, frame, offset, radius) covering the robot's collision geometry.
 
-    Each point is attached to a uniquely named frame of its joint (the link frame of the
-    geometry), its offset expressed in that frame. Names are ``<frame>_<k>``.
+    Each point is attached to the BODY frame of the link whose geometry it covers (where
+    that frame's name is not unique, as z1's ``gripperStator``, to the first uniquely named
+    frame of the same joint), its offset expressed in that frame. Names are ``<link>_<k>``.
+    Points on links fixed to the base (``include_fixed``) have a zero Jacobian.
     """
     if geometry_model is None or geometry_model.ngeoms == 0:
         raise RobotModelError(f"{model.name}: no collision geometry to generate critical points from")
     points, count = [], {}
-    for s in covering_spheres(geometry_model, spacing, max_radius):
-        fid = _frame_for_joint(model, geometry_model, s.joint)
+    for s in covering_spheres(model, geometry_model, overhang, spacing, max_radius, include_fixed):
+        fid = _attach_frame(model, s)
         frame = model.frames[fid]
-        offset = frame.placement.actInv(s.center)
-        k = count[frame.name] = count.get(frame.name, 0) + 1
-        frame_id(model, frame.name)  # unique by construction; InvalidFrame otherwise
+        offset = frame.placement.actInv(model.frames[s.frame].placement.act(s.center))
+        k = count[s.link] = count.get(s.link, 0) + 1
         # Printed to 1 µm (points_toml): the radius is rounded up past the offset's rounding.
         radius = math.ceil((s.radius + 1e-6) * 1e6) / 1e6
-        points.append(CriticalPoint(f"{frame.name}_{k}", frame.name, np.round(offset, 6), radius))
+        link = None if fid == s.frame else s.link
+        points.append(CriticalPoint(f"{s.link}_{k}", frame.name, np.round(offset, 6), radius, link))
     if not points:
         raise RobotModelError(
             f"{model.name}: all its collision geometry is fixed to the base; nothing to cover"
@@ -244,4 +361,6 @@ def points_toml(points: Sequence[CriticalPoint], header: str = "") -> str:
         off = ", ".join(f"{v + 0.0:.6f}" for v in p.offset)  # + 0.0: no "-0.000000"
         lines += ["", "[[critical_points]]", f'name = "{p.name}"', f'frame = "{p.frame}"']
         lines += [f"offset = [{off}]", f"radius = {p.radius:.6f}"]
+        if p.link is not None:
+            lines.append(f'link = "{p.link}"')
     return "\n".join(lines) + "\n"
