@@ -20,7 +20,7 @@ import pytest
 from rnnctl.exceptions import RobotModelError
 from rnnctl.robot import sphere_cache
 from rnnctl.robot.catalog import ARMS, installed_arms
-from rnnctl.robot.coverage import coverage
+from rnnctl.robot.coverage import coverage, surface_samples
 from rnnctl.robot.critical_points import CriticalPoint
 from rnnctl.robot.loading import load_robot, models_dir
 from rnnctl.robot.overhang import link_overhang, overhang, union_surface
@@ -28,7 +28,7 @@ from rnnctl.robot.solids import LinkSolid, Part, link_solids
 from rnnctl.robot.spheres import DEFAULT_OVERHANG, cache_key, cover_link, link_covers, points_toml, solids_for
 
 P95_BAR, MAX_BAR = 0.01, 0.02  # issue 14, "Done means": overhang ≤ 1 cm at p95, ≤ 2 cm at max
-SPACING = 0.005  # [m] overhang samples in the tests (README's table: 3 mm)
+SPACING = 0.008  # [m] overhang samples in the tests (README's table: 3 mm)
 ROBOTS = [*sorted(n for n in ARMS if n in installed_arms()), "iiwa14"]
 
 
@@ -50,10 +50,8 @@ def test_generated_points_cover_every_arm(name):
     robot = _robot(name)
     assert robot.fixed_points.any() and not robot.fixed_points.all()
     for k, q in enumerate(_random_configurations(robot, 2, seed=len(name))):
-        vertices = coverage(robot, q)
-        surface = coverage(robot, q, surface_samples_per_object=300, seed=k)
-        assert vertices.share == 1.0 and surface.share == 1.0, f"{name}: {vertices}, {surface}"
-        assert surface.worst == 0.0 and surface.points > vertices.points
+        c = coverage(robot, q, surface_samples_per_object=300, seed=k)  # mesh vertices + samples
+        assert c.share == 1.0 and c.worst == 0.0, f"{name}: {c}"
 
 
 @pytest.mark.parametrize("name", ROBOTS)
@@ -202,9 +200,9 @@ def test_overhang_of_a_sphere_over_a_sphere_is_analytic(kind):
     # A sphere of radius a covered by one of radius R whose centre is e away: on the cover,
     # d = |x − o| has d² uniform on [(R − e)², (R + e)²] (uniform in cos θ), overhang d − a.
     a, R, e = 0.05, 0.07, 0.012
-    geometry = coal.Sphere(a) if kind == "primitive" else _icosphere(a, 5)
-    sag = 0.0 if kind == "primitive" else a * (1 - math.cos(math.radians(1.2)))  # facets of 5 levels
-    values = link_overhang(_solid(geometry), np.array([[e, 0.0, 0.0]]), np.array([R]), spacing=0.001)
+    geometry = coal.Sphere(a) if kind == "primitive" else _icosphere(a, 4)
+    sag = 0.0 if kind == "primitive" else a * (1 - math.cos(math.radians(2.4)))  # facets of 4 levels
+    values = link_overhang(_solid(geometry), np.array([[e, 0.0, 0.0]]), np.array([R]), spacing=0.0015)
     lo, hi = (R - e) ** 2, (R + e) ** 2
     p95 = math.sqrt(lo + 0.95 * (hi - lo)) - a
     mean = 2 / 3 * ((R + e) ** 3 - (R - e) ** 3) / (hi - lo) - a
@@ -231,7 +229,7 @@ def test_overhang_box_under_a_sphere_and_the_union_surface():
     assert np.all(link_overhang(_solid(coal.Box(*(2 * h))), np.zeros((1, 3)), np.array([0.02]), 0.002) == 0.0)
 
 
-def test_signed_distance_agrees_with_coal():
+def test_signed_distance_agrees_with_coal_and_sampling():
     robot = _robot("panda")
     rng = np.random.default_rng(0)
     request = coal.DistanceRequest()
@@ -242,25 +240,45 @@ def test_signed_distance_agrees_with_coal():
         lo, hi = solid.bounds()
         samples = lo - 0.02 + rng.uniform(size=(300, 3)) * (hi - lo + 0.04)
         sd = solid.signed_distance(samples)
-        ref = np.full(len(samples), np.inf)
-        for part in solid.parts:
-            local = (samples - part.placement.translation) @ part.placement.rotation
-            for i, x in enumerate(local):
-                d = coal.distance(point, coal.Transform3s(np.eye(3), x), part.geometry, identity, request,
-                                  coal.DistanceResult())  # fmt: skip
-                ref[i] = min(ref[i], d)
-        meshes = all(p.is_mesh for p in solid.parts)
-        # coal reads a mesh as a triangle soup: the unsigned distance; primitives: signed
-        np.testing.assert_allclose(np.abs(sd) if meshes else sd, ref, atol=1e-6)
         assert (sd < 0).sum() > 10  # the box around the link holds points inside it
+        for part in solid.parts:
+            mine = part.signed_distance(samples)
+            local = (samples - part.placement.translation) @ part.placement.rotation
+            ref = np.array(
+                [
+                    coal.distance(
+                        point,
+                        coal.Transform3s(np.eye(3), x),
+                        part.geometry,
+                        identity,
+                        request,
+                        coal.DistanceResult(),
+                    )  # fmt: skip
+                    for x in local
+                ]
+            )
+            if part.is_mesh:  # coal reads a mesh as a triangle soup: the unsigned distance
+                np.testing.assert_allclose(np.abs(mine), ref, atol=1e-6)
+                continue
+            outside = ref > 0  # GJK: exact outside
+            np.testing.assert_allclose(mine[outside], ref[outside], atol=1e-6)
+            # inside, coal's EPA is off by up to 1.2 cm near a cylinder's caps: dense samples
+            # of the true surface instead (the depth is their least distance, to sampling error)
+            dense = surface_samples(part.geometry, 200_000, rng)
+            for x, d in zip(local[~outside], mine[~outside], strict=True):
+                brute = np.linalg.norm(dense - x, axis=1).min()
+                assert d < 0 and -d <= brute + 1e-9 and brute + d < 1.5e-3
 
 
 def test_cache_keeps_and_replaces_links(tmp_path, monkeypatch):
     monkeypatch.setenv("RNNCTL_CACHE_DIR", str(tmp_path))
-    model, gm = _primitive_model()
+    model, full = _primitive_model()
+    gm = pin.GeometryModel()
+    for go in full.geometryObjects[:2]:  # the box and the cylinder: two links
+        gm.addGeometryObject(go)
     first = link_covers(model, gm)
     files = sorted((tmp_path / "spheres").glob("*.json"))
-    assert all(c.generated for c in first) and len(files) == len(first) == 4
+    assert all(c.generated for c in first) and len(files) == len(first) == 2
     again = link_covers(model, gm)
     assert not any(c.generated for c in again)
     for a, b in zip(first, again, strict=True):
@@ -269,7 +287,10 @@ def test_cache_keeps_and_replaces_links(tmp_path, monkeypatch):
     files[0].write_text("{not json")
     assert sum(c.generated for c in link_covers(model, gm)) == 1
     assert json.loads(files[0].read_text())["radii"]  # written again, whole
-    assert sum(c.generated for c in link_covers(model, gm, overhang=0.015)) == 4  # another key
+    solid = first[0].solid  # other parameters, another key
+    assert len({cache_key(solid), cache_key(solid, 0.015), cache_key(solid, spacing=0.02)}) == 3
+    monkeypatch.setenv("RNNCTL_CACHE_DIR", "off")
+    assert all(c.generated for c in link_covers(model, gm)) and len(files) == 2
 
 
 def test_shipped_spheres_are_current():

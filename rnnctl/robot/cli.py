@@ -69,11 +69,11 @@ def _overhang_line(robot) -> str:
 
     if robot.collision_model is None:
         return "no collision geometry: overhang not measured"
-    o = overhang(robot)
+    o = overhang(robot, spacing=0.005)
     bare = f"; {len(o.bare)} points on links without geometry not measured" if o.bare else ""
     return (
         f"overhang beyond the collision geometry: p95 {o.p95 * 1000:.1f} mm, max {o.max * 1000:.1f} mm "
-        f"({o.samples} samples on the spheres' outer surface{bare})"
+        f"({o.samples} samples every 5 mm on the spheres' outer surface{bare})"
     )
 
 

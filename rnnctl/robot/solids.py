@@ -221,13 +221,20 @@ def link_solids(
     """
     parts: dict[int, list[Part]] = {}
     for go in geometry_model.geometryObjects:
-        fid = body_frame(model, go.parentFrame)
+        fid = body_frame(model, go.parentFrame) if go.parentFrame < len(model.frames) else -1
+        if fid < 0 or model.frames[fid].parentJoint != go.parentJoint:
+            # a geometry built without its frame: the joint's first body frame stands for it
+            bodies = [
+                i
+                for i, f in enumerate(model.frames)
+                if f.parentJoint == go.parentJoint and f.type == pin.FrameType.BODY
+            ]
+            if not bodies:
+                raise RobotModelError(
+                    f"geometry {go.name!r}: no body frame on its joint {model.names[go.parentJoint]!r}"
+                )
+            fid = bodies[0]
         frame = model.frames[fid]
-        if frame.parentJoint != go.parentJoint:
-            raise RobotModelError(
-                f"geometry {go.name!r}: its frame {frame.name!r} is on joint "
-                f"{model.names[frame.parentJoint]!r}, the geometry on {model.names[go.parentJoint]!r}"
-            )
         placement = frame.placement.actInv(go.placement)
         parts.setdefault(fid, []).append(Part(go.name, go.geometry, placement, tolerance))
     return [

@@ -307,13 +307,16 @@ def covering_spheres(
 
 
 def _attach_frame(model: pin.Model, sphere: Sphere) -> int:
-    """The link's frame if its name is unique, else the first uniquely named frame on its joint."""
+    """The link's frame if its name is unique, else a uniquely named frame on its joint (bodies first)."""
     names = [f.name for f in model.frames]
     if names.count(model.frames[sphere.frame].name) == 1:
         return sphere.frame
-    for fid, f in enumerate(model.frames):
-        if f.parentJoint == sphere.joint and names.count(f.name) == 1:
-            return fid
+    same_joint = [
+        i for i, f in enumerate(model.frames) if f.parentJoint == sphere.joint and names.count(f.name) == 1
+    ]
+    bodies = [i for i in same_joint if model.frames[i].type == pin.FrameType.BODY]
+    for fid in bodies + same_joint:
+        return fid
     raise RobotModelError(
         f"link {model.frames[sphere.frame].name!r}: no uniquely named frame on joint "
         f"{model.names[sphere.joint]!r} to attach its points to"
