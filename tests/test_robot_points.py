@@ -35,7 +35,7 @@ ROBOTS = [*sorted(n for n in ARMS if n in installed_arms()), "iiwa14"]
 @functools.cache
 def _robot(name):
     extra = {"critical_points": "generated"} if name == "iiwa14" else {}
-    return load_robot(name, **extra)
+    return load_robot(name, include_fixed=True, **extra)  # every link, the base's too
 
 
 def _random_configurations(robot, count: int, seed: int):
@@ -97,7 +97,7 @@ def test_fixed_points_are_immovable_bodies():
     kin = base.kinematics(base.home)
     assert base.fixed_points.tolist() == [True] and np.all(kin.point_jacobians == 0.0)
     np.testing.assert_allclose(kin.points[0], [0.0, 0.0, 0.1], atol=1e-12)
-    moving = load_robot("panda", include_fixed=False)
+    moving = load_robot("panda")  # the default: moving links only (until the QP flags base rows)
     assert not moving.fixed_points.any() and moving.a == robot.a - len(fixed)
 
 

@@ -39,6 +39,7 @@ SHIPPED = [*ARMS, "iiwa14"]
 
 
 def _load(name: str, **overrides):
+    overrides.setdefault("include_fixed", True)  # every link: the base's spheres are shipped too
     if name == "iiwa14":  # its spec places points by hand; the shipped set covers its cylinders
         overrides.setdefault("critical_points", "generated")
     return load_robot(name, **overrides)
@@ -56,7 +57,7 @@ def generate(name: str) -> tuple[dict, float]:
     """Every link of ``name`` covered afresh: (entries by key, seconds)."""
     probe = _load(name, critical_points=[CriticalPoint("probe", _load(name).task_frame)])
     start = time.perf_counter()
-    covers = link_covers(probe.model, probe.collision_model, cache=False)
+    covers = link_covers(probe.model, probe.collision_model, include_fixed=True, cache=False)
     seconds = time.perf_counter() - start
     return {
         c.key: {"robot": name, **sphere_cache.encode(c.solid.link, c.centres, c.radii)} for c in covers

@@ -6,7 +6,7 @@ counts the share of geometry points that lie in the union of the spheres. The po
 the mesh vertices and, with ``surface_samples > 0``, random points on the true surfaces
 (mesh triangles, and primitives sampled analytically, not through their polyhedra).
 Geometry fixed to the world (the base, parent joint 0) counts when the robot has points on
-it (generated with ``include_fixed``, the default), else it is left out.
+it (generated with ``include_fixed``), else it is left out.
 """
 
 from __future__ import annotations

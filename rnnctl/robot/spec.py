@@ -75,7 +75,8 @@ class RobotSpec:
         overhang: Bound on how far a generated sphere reaches beyond its link's collision
             geometry [m].
         include_fixed: Generate spheres on the links fixed to the base (parent joint 0)
-            too: immovable bodies, zero Jacobian.
+            too: immovable bodies, zero Jacobian (off until the QP flags their rows as
+            unavoidable, issue 14).
         home: Default configuration: joint angles (n) or coordinates (nq), an SRDF
             ``group_state`` name, or ``None`` (the zero configuration, moved into the limits).
     """
@@ -95,7 +96,7 @@ class RobotSpec:
     point_spacing: float = DEFAULT_SPACING
     max_radius: float = DEFAULT_MAX_RADIUS
     overhang: float = DEFAULT_OVERHANG
-    include_fixed: bool = True
+    include_fixed: bool = False
     home: tuple[float, ...] | str | None = None
 
 
@@ -193,7 +194,7 @@ def parse_spec(
         point_spacing=r.number("point_spacing", DEFAULT_SPACING, "m", positive=True),
         max_radius=r.number("max_radius", DEFAULT_MAX_RADIUS, "m", positive=True),
         overhang=r.number("overhang", DEFAULT_OVERHANG, "m", positive=True),
-        include_fixed=_flag(r, "include_fixed", True),
+        include_fixed=_flag(r, "include_fixed", False),
         home=_home(r),
     )
     r.finish()

@@ -32,8 +32,9 @@ specifications").
 
 Spheres keep their link: a point hangs on the link's BODY frame (or, where that name is
 ambiguous, on another frame of the same joint with ``link`` naming it). Links fixed to the
-base (parent joint 0) are covered too (``include_fixed``): their points have a zero
-Jacobian, immovable bodies (:attr:`Robot.fixed_points`). Results are cached per link
+base (parent joint 0) are covered on request (``include_fixed``; off by default until the
+QP flags their constant rows as unavoidable): their points have a zero Jacobian, immovable
+bodies (:attr:`Robot.fixed_points`). Results are cached per link
 (:mod:`rnnctl.robot.sphere_cache`), the catalogue arms' shipped with rnnctl.
 """
 
@@ -256,7 +257,7 @@ def link_covers(
     overhang: float = DEFAULT_OVERHANG,
     spacing: float = DEFAULT_SPACING,
     max_radius: float = DEFAULT_MAX_RADIUS,
-    include_fixed: bool = True,
+    include_fixed: bool = False,
     cache: bool = True,
 ) -> list[LinkCover]:
     """The spheres of every link with collision geometry (:func:`cover_link`), in frame order.
@@ -294,7 +295,7 @@ def covering_spheres(
     overhang: float = DEFAULT_OVERHANG,
     spacing: float = DEFAULT_SPACING,
     max_radius: float = DEFAULT_MAX_RADIUS,
-    include_fixed: bool = True,
+    include_fixed: bool = False,
     cache: bool = True,
 ) -> list[Sphere]:
     """Spheres covering the collision geometry of every link, in link frames (:func:`link_covers`)."""
@@ -329,7 +330,7 @@ def generated_points(
     spacing: float = DEFAULT_SPACING,
     max_radius: float = DEFAULT_MAX_RADIUS,
     overhang: float = DEFAULT_OVERHANG,
-    include_fixed: bool = True,
+    include_fixed: bool = False,
 ) -> list[CriticalPoint]:
     """Critical points (name, frame, offset, radius) covering the robot's collision geometry.
 
