@@ -83,6 +83,9 @@ class Robot:
         source: Optional path of the URDF the model came from.
         home: Optional default configuration (nq coordinates or n joint angles); the zero
             configuration if not given. Kept as :attr:`home`, shape (nq,).
+        srdf: Optional path of the robot's SRDF (its ``disable_collisions`` give the link
+            pairs not checked for self-collision, :mod:`rnnctl.robot.pairs`). Kept as
+            :attr:`srdf`.
 
     Raises:
         RobotModelError: An unsupported joint, missing limits, or bad task axes.
@@ -101,6 +104,7 @@ class Robot:
         visual_model: pin.GeometryModel | None = None,
         source: str | Path | None = None,
         home: Sequence[float] | np.ndarray | None = None,
+        srdf: str | Path | None = None,
     ):
         if not isinstance(model, pin.Model):
             raise RobotModelError(f"expected a pinocchio.Model, got {type(model).__name__}")
@@ -117,6 +121,7 @@ class Robot:
         self.collision_model = collision_model
         self._visual_model = visual_model
         self.source = None if source is None else Path(source)
+        self.srdf = None if srdf is None else Path(srdf)
         self.critical_points = tuple(critical_points)
         if len({cp.name for cp in self.critical_points}) != len(self.critical_points):
             raise RobotModelError(f"{self.name}: critical point names must be unique")
@@ -126,7 +131,9 @@ class Robot:
             self._add_point_frame(f"rnnctl_cp_{cp.name}", cp.frame, cp.offset, f"critical point {cp.name!r}")
             for cp in self.critical_points
         ]
-        #: Per critical point, the URDF link (BODY frame) whose body it stands for.
+        #: Per critical point, the URDF link whose body it stands for: its ``link`` if given,
+        #: else the body frame at or above its frame (:func:`link_of_frame`). Self-collision
+        #: pairs (:mod:`rnnctl.robot.pairs`) are decided on these names.
         self.point_links = tuple(
             self._point_link(cp, fid)
             for cp, fid in zip(self.critical_points, self.point_frame_ids, strict=True)
@@ -186,7 +193,7 @@ class Robot:
     def _point_link(self, cp: CriticalPoint, fid: int) -> str:
         joint = self.model.frames[fid].parentJoint
         if cp.link is None:
-            return self.model.frames[body_frame(self.model, fid)].name
+            return link_of_frame(self.model, fid)
         bodies = [f for f in self.model.frames if f.name == cp.link and f.type == pin.FrameType.BODY]
         if len(bodies) != 1 or bodies[0].parentJoint != joint:
             raise RobotModelError(
@@ -328,6 +335,42 @@ def _float_vector(values, name: str) -> np.ndarray:
     return v
 
 
+def link_of_frame(model: pin.Model, frame: int) -> str:
+    """The URDF link a frame is fixed to: the first BODY frame at or above it.
+
+    Walks ``Frame.parentFrame`` from ``frame`` (itself included) to a BODY frame on the same
+    Pinocchio joint. A JOINT frame's parent is the link *before* the joint, which moves
+    with another joint: for it (and for a walk that leaves the joint) the answer is the
+    body the joint moves (the BODY frame whose parent is that joint's frame). A model
+    without body frames on that joint (built in code, not from a URDF) gives the joint's name.
+
+    Args:
+        frame: Index of the frame in ``model.frames``.
+    """
+    joint = model.frames[frame].parentJoint
+    f = frame
+    while True:
+        fr = model.frames[f]
+        if fr.parentJoint != joint:
+            break
+        if fr.type == pin.FrameType.BODY:
+            return fr.name
+        if fr.type == pin.FrameType.JOINT or f == fr.parentFrame:
+            break
+        f = fr.parentFrame
+    for fr in model.frames:  # the body the joint moves
+        if (
+            fr.type == pin.FrameType.BODY
+            and fr.parentJoint == joint
+            and model.frames[fr.parentFrame].type == pin.FrameType.JOINT
+        ):
+            return fr.name
+    for fr in model.frames:
+        if fr.type == pin.FrameType.BODY and fr.parentJoint == joint:
+            return fr.name
+    return model.names[joint]
+
+
 def frame_id(model: pin.Model, name: str, context: str = "") -> int:
     """The id of the frame called ``name``; InvalidFrame if unknown or ambiguous."""
     matches = [i for i, f in enumerate(model.frames) if f.name == name]
@@ -344,27 +387,12 @@ def frame_id(model: pin.Model, name: str, context: str = "") -> int:
 
 
 def body_frame(model: pin.Model, frame: int) -> int:
-    """The BODY frame (URDF link) that ``frame`` moves with: itself, or the nearest above it on its joint.
-
-    A joint frame's link is its child body (the body frame that hangs on it).
-    """
-    joint = model.frames[frame].parentJoint
-    f = frame
-    while model.frames[f].type != pin.FrameType.BODY:
-        parent = model.frames[f].parentFrame
-        if (
-            model.frames[f].type == pin.FrameType.JOINT
-            or parent == f
-            or model.frames[parent].parentJoint != joint
-        ):
-            children = [
-                i
-                for i, c in enumerate(model.frames)
-                if c.parentFrame == f and c.type == pin.FrameType.BODY and c.parentJoint == joint and i != f
-            ]
-            return children[0] if children else f
-        f = parent
-    return f
+    """The id of the BODY frame :func:`link_of_frame` names (``frame`` itself if there is none)."""
+    name, joint = link_of_frame(model, frame), model.frames[frame].parentJoint
+    for i, f in enumerate(model.frames):
+        if f.name == name and f.type == pin.FrameType.BODY and f.parentJoint == joint:
+            return i
+    return frame
 
 
 def model_from_urdf(path: str | Path) -> pin.Model:
