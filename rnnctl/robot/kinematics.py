@@ -103,9 +103,10 @@ def support_mask(model: pin.Model, joint: int) -> np.ndarray:
 class FrameLayout:
     """Where each tracked point sits: its parent joint and its placement in that joint.
 
-    Row 0 is the task frame, rows 1… the critical points (as added to the model). A
-    critical point may sit on joint 0 (geometry fixed to the world, e.g. the base): its
-    support is empty and its Jacobian zero; the task frame may not.
+    Row 0 is the task frame, rows 1… the critical points (as added to the model). A point on
+    a frame fixed to the world (parent joint 0: the base and what is welded to it) has an
+    empty support mask, hence a zero Jacobian, and its placement is its world position
+    (``oMi[0]`` is the identity); the task frame must move.
 
     Attributes:
         ints: Shape (f, 1 + nv), int64: the parent joint, then the support mask (the
