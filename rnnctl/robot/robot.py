@@ -131,7 +131,18 @@ class Robot:
             self._add_point_frame(f"rnnctl_cp_{cp.name}", cp.frame, cp.offset, f"critical point {cp.name!r}")
             for cp in self.critical_points
         ]
-        self._point_links = tuple(link_of_frame(self.model, fid) for fid in self.point_frame_ids)
+        #: Per critical point, the URDF link whose body it stands for: its ``link`` if given,
+        #: else the body frame at or above its frame (:func:`link_of_frame`). Self-collision
+        #: pairs (:mod:`rnnctl.robot.pairs`) are decided on these names.
+        self.point_links = tuple(
+            self._point_link(cp, fid)
+            for cp, fid in zip(self.critical_points, self.point_frame_ids, strict=True)
+        )
+        #: Per critical point, True when no joint moves it (its frame hangs on joint 0, the
+        #: world: the base and what is welded to it): an immovable body, zero Jacobian.
+        self.fixed_points = np.array(
+            [self.model.frames[f].parentJoint == 0 for f in self.point_frame_ids], dtype=bool
+        )
         self._pairs = None
         self.data = self.model.createData()
         self.radii = np.array([cp.radius for cp in self.critical_points], dtype=float)
@@ -192,14 +203,17 @@ class Robot:
             self._pairs = default_pairs(self)
         return self._pairs
 
-    @property
-    def point_links(self) -> tuple[str, ...]:
-        """The URDF link of each critical point: the body frame at or above its frame, shape (a,).
-
-        See :func:`link_of_frame`. Self-collision pairs (:mod:`rnnctl.robot.pairs`) are
-        decided on these names.
-        """
-        return self._point_links
+    def _point_link(self, cp: CriticalPoint, fid: int) -> str:
+        joint = self.model.frames[fid].parentJoint
+        if cp.link is None:
+            return link_of_frame(self.model, fid)
+        bodies = [f for f in self.model.frames if f.name == cp.link and f.type == pin.FrameType.BODY]
+        if len(bodies) != 1 or bodies[0].parentJoint != joint:
+            raise RobotModelError(
+                f"{self.name}: critical point {cp.name!r}: link {cp.link!r} is not a link on the joint "
+                f"{self.model.names[joint]!r} of its frame {cp.frame!r}"
+            )
+        return cp.link
 
     @property
     def visual_model(self) -> pin.GeometryModel | None:
@@ -389,6 +403,15 @@ def frame_id(model: pin.Model, name: str, context: str = "") -> int:
         for i in matches
     )
     raise InvalidFrame(name, valid, context, ambiguous=f"{len(matches)} frames share that name ({kinds})")
+
+
+def body_frame(model: pin.Model, frame: int) -> int:
+    """The id of the BODY frame :func:`link_of_frame` names (``frame`` itself if there is none)."""
+    name, joint = link_of_frame(model, frame), model.frames[frame].parentJoint
+    for i, f in enumerate(model.frames):
+        if f.name == name and f.type == pin.FrameType.BODY and f.parentJoint == joint:
+            return i
+    return frame
 
 
 def model_from_urdf(path: str | Path) -> pin.Model:
