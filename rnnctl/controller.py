@@ -224,7 +224,10 @@ class Controller:
         float ``t``, zero-copy Pinocchio views, no Python hook and a command inside the box;
         it returns None for anything else, and :meth:`step` does the general path.
         """
-        if self._rnn is None or self.assembly.custom_class_k is not None or not self.robot.views.zero_copy:
+        if self._rnn is None:  # a solver may offer its own (DAQP: rnnctl.solvers.daqp_tick)
+            offer = getattr(self.solver, "fast_path", None)
+            return offer(self) if offer is not None else None
+        if self.assembly.custom_class_k is not None or not self.robot.views.zero_copy:
             return None
         asm, rnn, problem, info = self.assembly, self._rnn, self.problem, self.info
         cjj, model, data, V = pin.computeJointJacobians, self._model, self._data, self.robot.views
@@ -278,7 +281,7 @@ class Controller:
         mt, r = self.assembly.A.shape[0], self.assembly.G.shape[0]
         if self._rnn is not None:
             return self._rnn.lam[:mt], self._rnn.lam[mt:]
-        sol = self._solution
+        sol = self.last_solution
         lam1 = -np.asarray(sol.y)[:mt] if sol is not None and sol.y is not None else np.zeros(mt)
         lam2 = np.asarray(sol.z)[:r] if r and sol is not None and sol.z is not None else np.zeros(r)
         return lam1, lam2
@@ -307,6 +310,8 @@ class Controller:
         """The solver's result on the latest tick's QP (the RNN: its network state)."""
         if self._solution is None and isinstance(self.solver, RNN):
             self._solution = self.solver.solution_of(self.assembly.snapshot().problem, self.command)
+        elif self._solution is None and hasattr(self.solver, "latest_solution"):  # a fast path's tick
+            self._solution = self.solver.latest_solution(self.assembly)
         return self._solution
 
     @property

@@ -1,7 +1,7 @@
 """One control tick of the RNN in one compiled call: assemble QP (11), then step (15).
 
 :func:`rnn_tick` runs :func:`rnnctl.qp.assembly.assemble` and the network's update
-(:func:`rnn_step`: :func:`rnnctl.solvers.rnn_kernels.two_phase_into`, or the paper's
+(:func:`rnn_step`: :func:`rnnctl.solvers.rnn_kernels.screened_tick_into`, or the paper's
 explicit Euler :func:`~rnnctl.solvers.rnn_kernels.euler_steps`) without returning to Python
 in between. :class:`RNNTick` holds the network state for one controller; the state is the
 RNN solver's own (λ1 and λ2 are views of it), so ``solver.reset()`` and ``RNN.step`` see
@@ -56,27 +56,17 @@ def rnn_step_views(ib, views, lam, out):
     make (−1 if θ̇ is not finite) are written to the ``params`` segment.
     """
     (params, _, _, _, cost, _, _, _, A, b, G, h, box, qlin, _, _, C, dmu, fw, _, iw, _, _) = views
-    mt, r, n = A.shape[0], G.shape[0], A.shape[1]
+    mt, n = A.shape[0], A.shape[1]
     if ib[H_VARIANT] == V_PAPER:
         kernels.euler_steps(
             A, b, G, h, cost[0], qlin, box[0], box[1], out, lam[:mt], lam[mt:], ib[H_STEPS], params[P_RATIO]
         )
         params[P_STEPS], params[P_RESIDUAL], params[P_PHASE] = ib[H_STEPS], np.nan, -1.0
     else:
-        d, mu = dmu[0], dmu[1]
-        for i in range(mt):
-            for j in range(n):
-                C[i, j] = A[i, j]
-            d[i] = b[i]
-            mu[i] = params[P_MU1]
-        for i in range(r):
-            for j in range(n):
-                C[mt + i, j] = -G[i, j]
-            d[mt + i] = -h[i]
-            mu[mt + i] = params[P_MU2]
-        steps, res, phase = kernels.two_phase_into(
-            C, d, mu, cost[0], qlin, lam, box[0], box[1], mt, ib[H_STEPS], int(params[P_EXACT_STEPS]),
-            params[P_TOL], params[P_EXACT_TOL], params[P_SWITCH], params[P_REG], fw, iw, out,
+        steps, res, phase, _ = kernels.screened_tick_into(
+            A, b, G, h, cost[0], qlin, lam, box[0], box[1], params[P_MU1], params[P_MU2], ib[H_STEPS],
+            int(params[P_EXACT_STEPS]), params[P_TOL], params[P_EXACT_TOL], params[P_SWITCH], params[P_REG],
+            C, dmu[0], dmu[1], fw, iw, out,
         )  # fmt: skip
         params[P_STEPS], params[P_RESIDUAL], params[P_PHASE] = steps, res, phase
     worst = 0.0

@@ -9,7 +9,11 @@ bounds and equality rows flagged in ``sense`` (the order qpsolvers uses: box, G,
 - :class:`DAQPSolver` keeps one ``daqp.Model`` per shape and kind (hard (11), softened):
   set up once, then ``update`` + ``solve``, which starts from the previous tick's active
   set (DAQP's own warm start; after a failed solve the active set is reset by passing
-  ``sense`` again). The budget and the softened fallback are :class:`QPSolver`'s.
+  ``sense`` again). On a controller's assembly (:meth:`DAQPSolver.solve_assembly`, and the
+  controller's fast path :meth:`DAQPSolver.fast_path`) both models sit on flat buffers
+  filled by compiled copies, the softened one too (:mod:`rnnctl.solvers.daqp_tick`); on a
+  :class:`qpsolvers.Problem` (:meth:`~rnnctl.solvers.QPSolver.step`) the budget and the
+  softened fallback are :class:`QPSolver`'s.
 
 The one-shot :meth:`DAQPArrays.solve` (``daqp.solve``, cold) is the benchmark's reference.
 """
@@ -21,7 +25,7 @@ import numpy as np
 import qpsolvers
 from numba import njit
 
-from rnnctl.solvers.qp_solver import QPSolver, Workspace, clock
+from rnnctl.solvers.qp_solver import QPSolver, Workspace
 
 #: DAQP's "infinite" bound.
 DAQP_INF = 1e30
@@ -170,9 +174,10 @@ def _solution(problem, x, lam, flag, iterations, n, mi) -> qpsolvers.Solution:
 class DAQPSolver(QPSolver):
     """QP (11) by DAQP, one warm-started ``daqp.Model`` per problem shape and kind.
 
-    :meth:`solve_assembly` reads the assembly's arrays directly on feasible ticks; an
-    infeasible tick goes through :class:`QPSolver`'s softened fallback. ``settings`` has
-    no effect (DAQP is exact up to round-off); it is kept for the common interface.
+    :meth:`solve_assembly` and :meth:`fast_path` read the assembly's arrays through compiled
+    copies on every tick, feasible or not (:class:`~rnnctl.solvers.daqp_tick.DAQPTick`).
+    ``settings`` has no effect (DAQP is exact up to round-off); it is kept for the common
+    interface.
     """
 
     name = "daqp"
@@ -187,31 +192,45 @@ class DAQPSolver(QPSolver):
 
     def reset(self) -> None:
         super().reset()
-        self._bound: tuple | None = None  # (assembly, its QP, its workspace) of the latest tick
+        self._tick = None  # the DAQPTick of the latest assembly
+
+    def tick_of(self, assembly):
+        """The :class:`~rnnctl.solvers.daqp_tick.DAQPTick` of ``assembly`` (made on first use)."""
+        tick = self._tick
+        if tick is None or tick.assembly is not assembly:
+            from rnnctl.solvers.daqp_tick import DAQPTick  # imports the assembly: loaded on use
+
+            tick = self._tick = DAQPTick(self, assembly, ITERATION_LIMIT)
+        return tick
 
     def solve_assembly(self, assembly) -> qpsolvers.Solution:
-        """QP (11) from ``assembly``'s arrays; the softened QP (through qpsolvers) if infeasible."""
-        G, h, A, b, lb, ub = assembly.G, assembly.h, assembly.A, assembly.b, assembly.lb, assembly.ub
-        bound = self._bound
-        if bound is None or bound[0] is not assembly:  # set-up (and first compilation): not counted
-            qp = assembly.qp()
-            bound = self._bound = (assembly, qp, self._workspace(qp, "hard"))
-            bound[2].arrays.fill(assembly.P, assembly.qlin, G, h, A, b, lb, ub)
-            primal_residual_of(G, h, A, b, lb, ub, np.zeros(assembly.qlin.shape[0]))
-        begin = clock()
-        _, qp, ws = bound
-        # Right after an infeasible tick the previous active set is no useful start.
-        x, lam, flag, iterations = ws.solve_arrays(
-            assembly.P, assembly.qlin, G, h, A, b, lb, ub, cold=not self.last_feasible
-        )
-        if (
-            x is not None
-            and clock() - begin <= self.time_limit
-            and primal_residual_of(G, h, A, b, lb, ub, x) <= self.feasibility_tolerance
-        ):
-            self.last_feasible = True
-            sol = _solution(qp, x, lam, flag, iterations, x.shape[0], G.shape[0])
-            sol.extras["infeasible"] = False
-            return sol
-        self._deadline = begin + self.time_limit
-        return self.soften(qp)
+        """QP (11) from ``assembly``'s arrays, the softened QP if it is infeasible (compiled copies
+        into DAQP's arrays and back, no qpsolvers on the way; :mod:`rnnctl.solvers.daqp_tick`).
+
+        The returned Solution's x is DAQP's raw output (the softened QP's θ̇ on an infeasible
+        tick, the stop command if that failed too: ``found`` False).
+        """
+        tick = self.tick_of(assembly)
+        tick.pack()
+        change, _, _ = tick.solve()
+        sol = tick.solution(assembly.qp())
+        if change < 0.0:  # never leave the robot without a command: stop inside the box
+            sol.x, sol.found = np.clip(np.zeros(tick.n), assembly.lb, assembly.ub), False
+        return sol
+
+    def fast_path(self, controller):
+        """The controller's tick as one closure (:func:`rnnctl.solvers.daqp_tick.fast_path`), or
+        None where its assembly needs Python between the compiled calls (a class-K callable,
+        Pinocchio data that is not zero-copy)."""
+        if controller.assembly.custom_class_k is not None or not controller.robot.views.zero_copy:
+            return None
+        from rnnctl.solvers.daqp_tick import fast_path
+
+        return fast_path(self.tick_of(controller.assembly), controller)
+
+    def latest_solution(self, assembly) -> qpsolvers.Solution | None:
+        """The latest tick's result on ``assembly`` as a Solution of its QP (None before any)."""
+        tick = self._tick
+        if tick is None or tick.assembly is not assembly or tick.last[0] is None and tick.last[2] == 0:
+            return None
+        return tick.solution(assembly.qp())

@@ -192,8 +192,15 @@ def newton_workspace_size(k, n):
 
 @njit(cache=True)
 def workspace_size(k, n):
-    """Length of the float workspace of :func:`two_phase_into` (and so of
-    :func:`newton_steps_into` and :func:`leaky_primal_into`) for k rows and n joints."""
+    """Length of the float workspace of :func:`screened_tick_into` (and so of
+    :func:`two_phase_into`, :func:`newton_steps_into` and :func:`leaky_primal_into`) for
+    k rows and n joints."""
+    return _two_phase_size(k, n) + 2 * k
+
+
+@njit(cache=True)
+def _two_phase_size(k, n):
+    """Length of the float workspace of :func:`two_phase_into` for k rows and n joints."""
     return newton_workspace_size(k, n) + 2 * k + n + n * n + 4 * n + k + n
 
 
@@ -679,19 +686,133 @@ def two_phase_into(
 
 
 @njit(cache=True)
+def screen_rows(A, b, G, h, lb, ub, mu1, mu2, C, d, mu, keep):
+    r"""Stack the rows that can act anywhere in Ω into C = [A; −G_S], d = [b; −h_S], μ.
+
+    Row i of Gθ̇ ≤ h is *screened out* when it holds strictly on the whole box,
+
+    .. math::
+
+        \max_{\dot\theta \in \Omega} G_i \dot\theta
+        = \sum_j \max(G_{ij} lb_j, G_{ij} ub_j) < h_i
+
+    (an infinite bound under a nonzero coefficient, or a NaN, keeps the row). Every iterate
+    of the network lies in Ω — the output layer is θ̇ = P_Ω(u), the leaky phase's primal
+    steps are projected onto Ω — so on every step of the tick such a row is strictly
+    satisfied: ∂φ/∂λᵢ = −(hᵢ − Gᵢθ̇) < 0 and its slack (Gᵢθ̇ − hᵢ)⁺ = 0, it never enters the
+    working set, and its multiplier is 0 at every fixed point of the exact and of the leaky
+    network. The QP restricted to the other rows has the same feasible set within Ω and the
+    same softened objective there, hence the same optimum: the fixed point stays exact. The
+    bound is over the box, not over an iterate, so it holds on every step of the tick
+    without being evaluated again. Inactive rows (Gᵢ = 0, hᵢ =
+    :data:`~rnnctl.qp.obstacle_rows.INACTIVE`) and rows far from activity (hᵢ beyond what the
+    joint speeds can reach) cost n reads here and nothing in the steps.
+
+    Args:
+        A, b: Equality rows (m, n), (m,) (always kept, first).
+        G, h: Inequality rows (r, n), (r,).
+        lb, ub: The box Ω, shape (n,).
+        mu1, mu2: Leaks of the equality and of the inequality rows.
+        C, d, mu: Outputs, at least (m + r, n), (m + r,), (m + r,); their leading rows are set.
+        keep: Output, length ≥ m + r: the index in (λ1, λ2) of each kept row (as floats).
+
+    Returns:
+        The number of rows kept (m ≤ count ≤ m + r).
+    """
+    m, n = A.shape
+    for i in range(m):
+        for j in range(n):
+            C[i, j] = A[i, j]
+        d[i] = b[i]
+        mu[i] = mu1
+        keep[i] = i
+    finite = True
+    for j in range(n):
+        finite = finite and np.isfinite(lb[j]) and np.isfinite(ub[j])
+    k = m
+    for i in range(G.shape[0]):
+        reach = 0.0
+        if finite:  # branch-free (max(g lb, g ub) = 0 for g = 0); a NaN shows in the sum of G_i
+            probe = 0.0
+            for j in range(n):
+                g = G[i, j]
+                reach += max(g * lb[j], g * ub[j])
+                probe += g
+            reach += 0.0 * probe
+        else:
+            for j in range(n):
+                g = G[i, j]
+                if g > 0.0:
+                    reach += g * ub[j]
+                elif g < 0.0:
+                    reach += g * lb[j]
+                elif g != 0.0:  # NaN
+                    reach = np.nan
+        if reach < h[i]:
+            continue
+        for j in range(n):
+            C[k, j] = -G[i, j]
+        d[k] = -h[i]
+        mu[k] = mu2
+        keep[k] = m + i
+        k += 1
+    return k
+
+
+@njit(cache=True)
+def screened_tick_into(
+    A, b, G, h, weight, c, lam, lb, ub, mu1, mu2, max_steps, exact_steps, tol, accept, switch, reg,
+    C, d, mu, fw, iw, out,
+):  # fmt: skip
+    """:func:`two_phase_into` on the rows :func:`screen_rows` keeps.
+
+    Allocation-free: C (≥ (m + r, n)), d, mu (≥ m + r) are scratch, ``fw`` has length
+    ≥ :func:`workspace_size` (m + r, n), ``iw`` ≥ m + r + n. ``lam`` is the whole state
+    (λ1, λ2), shape (m + r,), updated in place (0 on the screened rows, their value at every
+    fixed point); ``out`` holds the previous θ̇ on entry and θ̇ on return.
+
+    Returns:
+        (steps, residual, phase, rows kept) — as :func:`two_phase_into`; the residual is
+        the whole QP's too (a screened row's term of ‖P(λ + ∇φ) − λ‖∞ is 0).
+    """
+    m, n = A.shape
+    k0 = m + G.shape[0]
+    base = _two_phase_size(k0, n)
+    sub = fw[base : base + k0]
+    keep = fw[base + k0 : base + 2 * k0]
+    k = screen_rows(A, b, G, h, lb, ub, mu1, mu2, C, d, mu, keep)
+    for a in range(k):
+        sub[a] = lam[int(keep[a])]
+    for i in range(m, k0):
+        lam[i] = 0.0
+    Ck = C.reshape(C.shape[0] * n)[: k * n].reshape((k, n))
+    steps, res, phase = two_phase_into(
+        Ck, d[:k], mu[:k], weight, c, sub[:k], lb, ub, m, max_steps, exact_steps, tol, accept, switch, reg,
+        fw, iw, out,
+    )  # fmt: skip
+    for a in range(k):
+        lam[int(keep[a])] = sub[a]
+    return steps, res, phase, k
+
+
+@njit(cache=True)
 def rnn_tick(
     A, b, G, h, weight, c, lb, ub, lam, qd, mu1, mu2, max_steps, exact_steps, tol, accept, switch, reg
 ):
     """One control tick of the default network in one compiled call; returns (steps, residual, phase).
 
-    :func:`stack_constraints` then :func:`two_phase_into` on buffers allocated here; the
-    state λ = (λ1, λ2) and θ̇ = ``qd`` (the previous command on entry) are updated in place.
+    :func:`screened_tick_into` on buffers allocated here; the state λ = (λ1, λ2) and
+    θ̇ = ``qd`` (the previous command on entry) are updated in place.
     """
-    C, d, mu = stack_constraints(A, b, G, h, mu1, mu2)
-    k, n = C.shape
+    m, n = A.shape
+    k = m + G.shape[0]
+    C = np.empty((k, n))
+    d = np.empty(k)
+    mu = np.empty(k)
     fw = np.empty(workspace_size(k, n))
     iw = np.empty(k + n, dtype=np.int64)
-    m = A.shape[0]
-    return two_phase_into(
-        C, d, mu, weight, c, lam, lb, ub, m, max_steps, exact_steps, tol, accept, switch, reg, fw, iw, qd
-    )
+    steps, res, phase, _ = screened_tick_into(
+        A, b, G, h, weight, c, lam, lb, ub, mu1, mu2, max_steps, exact_steps, tol, accept, switch, reg,
+        C, d, mu, fw, iw, qd,
+    )  # fmt: skip
+    return steps, res, phase

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 import qpsolvers
+from numba import njit
 
 #: Weight w1 of the tracking slack (1/μ1 of the RNN).
 TRACKING_WEIGHT = 1e6
@@ -27,24 +28,55 @@ TRACKING_WEIGHT = 1e6
 SAFETY_WEIGHT = 1e9
 
 
+@njit(cache=True)
+def soften_into(P, q, G, h, A, b, lb, ub, Ps, qs, Gs, hs, As, bs, lbs, ubs):
+    """The softened QP of (P, q, G, h, A, b, lb, ub) over (θ̇, δ, s), written in place.
+
+    The one place its arrays are formed (:func:`softened_problem` allocates them; the DAQP
+    tick fills preallocated ones). Shapes, with n joints, m equality and r inequality rows
+    and N = n + m + r: Ps (N, N), qs (N,), Gs (r, N), hs (r,), As (m, N), bs (m,), lbs, ubs
+    (N,) — slack bounds ±inf.
+    """
+    m, n = A.shape
+    r = G.shape[0]
+    N = n + m + r
+    for i in range(N):
+        for j in range(N):
+            Ps[i, j] = P[i, j] if (i < n and j < n) else 0.0
+        qs[i] = q[i] if i < n else 0.0
+        lbs[i] = lb[i] if i < n else -np.inf
+        ubs[i] = ub[i] if i < n else np.inf
+    for i in range(m):
+        Ps[n + i, n + i] = TRACKING_WEIGHT
+    for i in range(r):
+        Ps[n + m + i, n + m + i] = SAFETY_WEIGHT
+    for i in range(m):
+        for j in range(N):
+            As[i, j] = A[i, j] if j < n else (1.0 if j == n + i else 0.0)
+        bs[i] = b[i]
+    for i in range(r):
+        for j in range(N):
+            Gs[i, j] = G[i, j] if j < n else (-1.0 if j == n + m + i else 0.0)
+        hs[i] = h[i]
+
+
 def softened_problem(problem: qpsolvers.Problem) -> qpsolvers.Problem:
     """The always-feasible problem over (θ̇, δ, s); its first n entries are θ̇."""
     A, b = problem.A, problem.b
     m, n = A.shape
-    r = 0 if problem.G is None else problem.G.shape[0]
-    P = np.diag(np.concatenate([np.zeros(n), np.full(m, TRACKING_WEIGHT), np.full(r, SAFETY_WEIGHT)]))
-    P[:n, :n] = problem.P.toarray() if hasattr(problem.P, "toarray") else problem.P
-    q = np.zeros(n + m + r)
-    q[:n] = problem.q
-    A2 = np.hstack([A, np.eye(m), np.zeros((m, r))])
-    G2 = h2 = None
-    if r:
-        G2 = np.hstack([problem.G, np.zeros((r, m)), -np.eye(r)])
-        h2 = problem.h
-    big = np.full(m + r, np.inf)
-    lb = np.concatenate([problem.lb, -big])
-    ub = np.concatenate([problem.ub, big])
-    return qpsolvers.Problem(P, q, G2, h2, A2, b, lb, ub)
+    G, h = (problem.G, problem.h) if problem.G is not None else (np.zeros((0, n)), np.zeros(0))
+    r = G.shape[0]
+    N = n + m + r
+    P = problem.P.toarray() if hasattr(problem.P, "toarray") else problem.P
+    Ps, qs, Gs, hs, As = np.empty((N, N)), np.empty(N), np.empty((r, N)), np.empty(r), np.empty((m, N))
+    bs, lbs, ubs = np.empty(m), np.empty(N), np.empty(N)
+    f64 = np.asarray
+    soften_into(
+        f64(P, dtype=float), f64(problem.q, dtype=float), f64(G, dtype=float), f64(h, dtype=float),
+        f64(A, dtype=float), f64(b, dtype=float), f64(problem.lb, dtype=float), f64(problem.ub, dtype=float),
+        Ps, qs, Gs, hs, As, bs, lbs, ubs,
+    )  # fmt: skip
+    return qpsolvers.Problem(Ps, qs, Gs if r else None, hs if r else None, As, bs, lbs, ubs)
 
 
 def restrict_solution(problem: qpsolvers.Problem, soft: qpsolvers.Solution) -> qpsolvers.Solution:
