@@ -64,6 +64,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add("--fast-ticks", type=int, default=d.fast_ticks, metavar="N", help="closed-loop ticks per tick row")
     add("--batch", type=int, default=d.batch, metavar="N", help="arms of the batched rows")
     add(
+        "--export",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="write the recorded QPs (qpsolvers Problem files, reference solutions, testset.json) "
+        "into DIR and stop (no measurement); qpbenchmark runs them through benchmarks/rnnctl_qps.py",
+    )
+    add(
+        "--export-every",
+        type=int,
+        default=1,
+        metavar="N",
+        help="with --export: keep one counted tick in N",
+    )
+    add(
         "--batch-steps",
         type=int,
         default=d.batch_steps,
@@ -130,6 +145,8 @@ def run(args: argparse.Namespace) -> int:
     from rnnctl.bench.runner import run_benchmark
 
     config = config_of(args)
+    if args.export is not None:
+        return export(args, config)
     config.check()
     out = check_writable_folder(Path(args.out))  # a bad --out: one line, before any work
     csv_path = out / "results.csv"
@@ -140,6 +157,25 @@ def run(args: argparse.Namespace) -> int:
         )
     report = write_report(csv_path, out / "report.md")
     print(f"wrote {csv_path} and {report}")
+    return 0
+
+
+def export(args: argparse.Namespace, config: BenchConfig) -> int:
+    """``rnnctl bench --export DIR``: write the test set (:mod:`rnnctl.bench.export`); 0 on success."""
+    from tqdm import tqdm
+
+    from rnnctl.bench.export import check_export_target, export_testset
+    from rnnctl.exceptions import InvalidInput
+
+    if not (isinstance(args.export_every, int) and args.export_every >= 1):
+        raise InvalidInput(f"--export-every must be an integer >= 1, got {args.export_every!r}")
+    config.check()
+    check_export_target(args.export)  # a bad DIR: one line, before any work
+    with tqdm(total=len(config.scenarios), desc="export", unit="scenario", file=sys.stderr) as bar:
+        listed = export_testset(config, args.export, args.export_every, lambda m: bar.set_postfix_str(m))
+        bar.update(bar.total)
+    infeasible = sum(not e.feasible for e in listed)
+    print(f"wrote {len(listed)} problems ({infeasible} with QP (11) infeasible) into {args.export}")
     return 0
 
 

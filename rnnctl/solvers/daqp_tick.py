@@ -246,6 +246,10 @@ class DAQPTick:
         self.scratch = np.zeros(int(soft_scratch_size(n, mi, me)))
         self.out = np.zeros(n)
         self.changed = True
+        # Compile (or load) the kernels now, so that no first call falls inside a tick's budget.
+        check_into(self.hard.flat, n, mi, me, self.out, self.out)
+        clip_into(self.hard.flat, n, mi, me, self.out, self.out)
+        soften_daqp(self.hard.flat, n, mi, me, self.scratch, self.soft.flat)
         #: The latest tick's raw result: x (hard or softened), λ, flag, iterations, softened?
         self.last: tuple = (None, None, 0, 0, False)
 
