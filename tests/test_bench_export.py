@@ -24,8 +24,21 @@ KKT_TOL = 1e-6
 @functools.cache
 def _export(folder: str) -> int:
     return rnnctl_cli.main(
-        ["bench", "--export", folder, "--scenarios", SCENARIO, "--duration", "1.2", "--window", "20",
-         "--warmup", "5", "--export-every", "2"]  # fmt: skip
+        [
+            "bench",
+            "--export",
+            folder,
+            "--scenarios",
+            SCENARIO,
+            "--duration",
+            "1.2",
+            "--window",
+            "20",
+            "--warmup",
+            "5",
+            "--export-every",
+            "2",
+        ]  # fmt: skip
     )
 
 

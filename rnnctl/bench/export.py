@@ -113,9 +113,17 @@ def export_testset(
                     G = r.problem.G
                     listed.append(
                         ExportedQP(
-                            name, seq.scenario, seq.robot, seq.window, int(r.tick), float(r.t),
-                            float(seq.control_dt), bool(r.reference.feasible), int(r.problem.q.shape[0]),
-                            int(r.problem.A.shape[0]), 0 if G is None else int(G.shape[0]),
+                            name,
+                            seq.scenario,
+                            seq.robot,
+                            seq.window,
+                            int(r.tick),
+                            float(r.t),
+                            float(seq.control_dt),
+                            bool(r.reference.feasible),
+                            int(r.problem.q.shape[0]),
+                            int(r.problem.A.shape[0]),
+                            0 if G is None else int(G.shape[0]),
                         )  # fmt: skip
                     )
         index = {
@@ -123,8 +131,13 @@ def export_testset(
             "made": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
             "rnnctl": metadata.version("rnnctl"),
             "reference": f"{REFERENCE_SOLVER} from no guess: QP (11) if feasible, else the softened QP",
-            "config": {"scenarios": [s.name for _, s in pairs], "duration": config.duration,
-                       "window": config.window, "warmup": config.warmup, "every": every},  # fmt: skip
+            "config": {
+                "scenarios": [s.name for _, s in pairs],
+                "duration": config.duration,
+                "window": config.window,
+                "warmup": config.warmup,
+                "every": every,
+            },  # fmt: skip
             "problems": [vars(e) for e in listed],
         }
         (stage.path / INDEX).write_text(json.dumps(index, indent=1) + "\n")
@@ -158,5 +171,6 @@ def load_export(folder: Path) -> list[LoadedQP]:
         if not (p.is_file() and s.is_file()):
             raise InvalidInput(f"{folder}: {entry.name} is listed but its files are missing")
         with np.load(s) as sol:
-            out.append(LoadedQP(entry, qpsolvers.Problem.load(str(p)), sol["x_star"].copy(), sol["x_soft"].copy()))
+            x_star, x_soft = sol["x_star"].copy(), sol["x_soft"].copy()
+        out.append(LoadedQP(entry, qpsolvers.Problem.load(str(p)), x_star, x_soft))
     return out

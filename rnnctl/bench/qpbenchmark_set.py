@@ -174,7 +174,8 @@ def main(argv: list[str] | None = None) -> int:
     """``python -m rnnctl.bench.qpbenchmark_set RESULTS.csv DIR [OUT.md]``: print or write :func:`compare`."""
     args = sys.argv[1:] if argv is None else argv
     if len(args) not in (2, 3):
-        print("usage: python -m rnnctl.bench.qpbenchmark_set RESULTS.csv EXPORT_DIR [OUT.md]", file=sys.stderr)
+        usage = "usage: python -m rnnctl.bench.qpbenchmark_set RESULTS.csv EXPORT_DIR [OUT.md]"
+        print(usage, file=sys.stderr)
         return 2
     text = compare(Path(args[0]), Path(args[1]))
     if len(args) == 3:
