@@ -221,7 +221,10 @@ class DAQPSolver(QPSolver):
     def fast_path(self, controller):
         """The controller's tick as one closure (:func:`rnnctl.solvers.daqp_tick.fast_path`), or
         None where its assembly needs Python between the compiled calls (a class-K callable,
-        Pinocchio data that is not zero-copy)."""
+        Pinocchio data that is not zero-copy), or where a subclass changes :meth:`solve_assembly`
+        (the Table-1 methods that rewrite B of (11d): :mod:`rnnctl.methods.exact`)."""
+        if type(self).solve_assembly is not DAQPSolver.solve_assembly:
+            return None
         if controller.assembly.custom_class_k is not None or not controller.robot.views.zero_copy:
             return None
         from rnnctl.solvers.daqp_tick import fast_path
