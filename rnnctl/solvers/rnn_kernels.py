@@ -41,7 +41,11 @@ Discretisations:
 
 The default network's tick, :func:`two_phase_into`, runs :func:`newton_steps_into` without
 leaks first (its fixed point is QP (11) itself) and the leaky phase (:func:`leaky_steps_into`)
-only where that finds no solution.
+only where that finds no solution. The controller's tick (:func:`screened_tick_into`) runs it
+on the rows that can act somewhere in the box Ω only (:func:`screen_rows`): a row that holds
+on the whole box — an inactive row of the row budget, a pair far from its obstacle — costs n
+reads per tick and nothing in the steps, and the fixed point is unchanged, so the step's cost
+follows the rows near activity.
 """
 
 from __future__ import annotations
