@@ -8,6 +8,9 @@ spread over the CPU cores.
 
 from __future__ import annotations
 
+import os
+
+import numba
 import numpy as np
 import pinocchio as pin
 
@@ -17,6 +20,15 @@ from rnnctl.qp.buffers import FLOAT_SEGMENTS, P_ALPHA, P_GAIN, P_KGAIN, P_SAFETY
 from rnnctl.qp.problem import ControlProblem
 from rnnctl.solvers.rnn import RNN, RNNSettings
 from rnnctl.tick import RNNTick, rnn_tick_batch
+
+
+# The batched kernel's threading layer: numba's own work queue, whose idle workers sleep. GNU
+# OpenMP, numba's default where libgomp is installed, keeps its workers spinning after every
+# parallel call: on the shared 2-core machine (load ~14) that cost 8.1 µs of CPU per arm-step
+# against 4.3 µs (1,000 planar arms, 2 threads; 4.2 µs on one thread) and 46–78 ms of wall time
+# per call against 8.6 ms. Only before the first parallel call, and not over a user's choice.
+if "NUMBA_THREADING_LAYER" not in os.environ:
+    numba.config.THREADING_LAYER = "workqueue"
 
 
 def _per_arm(value, default: float, count: int, name: str, nonneg: bool = False) -> np.ndarray:
