@@ -21,7 +21,6 @@ from rnnctl.qp.problem import ControlProblem
 from rnnctl.solvers.rnn import RNN, RNNSettings
 from rnnctl.tick import RNNTick, rnn_tick_batch
 
-
 # The batched kernel's threading layer: numba's own work queue, whose idle workers sleep. GNU
 # OpenMP, numba's default where libgomp is installed, keeps its workers spinning after every
 # parallel call: on the shared 2-core machine (load ~14) that cost 8.1 µs of CPU per arm-step
