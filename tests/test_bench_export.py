@@ -107,7 +107,14 @@ def test_qpbenchmark_reads_the_export_as_a_test_set(exported):
     test_set = RnnctlTestSet(exported)
     problems = list(test_set)
     loaded = load_export(exported)
-    assert [p.name for p in problems] == [q.entry.name for q in loaded]
-    np.testing.assert_array_equal(problems[3].G, loaded[3].problem.G)
+    assert [p.name for p in problems] == [
+        q.entry.name + ("" if q.entry.feasible else "-softened") for q in loaded
+    ]
+    for p, q in zip(problems, loaded, strict=True):
+        if q.entry.feasible:  # QP (11) as exported
+            np.testing.assert_array_equal(p.G, q.problem.G)
+        else:  # its softened QP, of which θ̇* is the optimum
+            assert p.P.shape == (13, 13) and kkt_residuals(p, lift(q.problem, q.x_star)).worst <= KKT_TOL
     assert "10 of them are infeasible" in test_set.description
+    assert set(test_set.solver_settings) == {"default", "high_accuracy"} == set(test_set.tolerances)
     assert "daqp" in test_set.solvers and test_set.tolerances["high_accuracy"].runtime == 1.0

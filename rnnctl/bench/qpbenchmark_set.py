@@ -30,15 +30,30 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
+import qpsolvers
 from qpbenchmark.problem import Problem
 from qpbenchmark.test_set import TestSet
 
 from rnnctl.bench.export import load_export
+from rnnctl.solvers.softening import softened_problem
 
 #: Environment variable naming the export folder.
 ENV = "RNNCTL_QPS"
 #: Time limit of one solve [s] (real-time QPs: far below qpbenchmark's default of 10 s).
 RUNTIME = 1.0
+#: qpbenchmark's settings kept: its default and its 1e-9 preset (rnnctl's ``default``, ``high``).
+SETTINGS = ("default", "high_accuracy")
+#: Suffix of the name of a problem given as its softened QP (QP (11) infeasible as posed).
+SOFTENED = "-softened"
+
+
+def benchmark_problem(q) -> tuple[qpsolvers.Problem, str]:
+    """The problem qpbenchmark gets for an exported one, and its name: QP (11) itself where it is
+    feasible, else its softened QP (:mod:`rnnctl.solvers.softening`, what the controllers solve
+    there; θ̇* is its optimum), named ``NAME-softened``."""
+    if q.entry.feasible:
+        return q.problem, q.entry.name
+    return softened_problem(q.problem), q.entry.name + SOFTENED
 
 
 class RnnctlTestSet(TestSet):
@@ -57,8 +72,14 @@ class RnnctlTestSet(TestSet):
         super().__init__()
 
     def define_tolerances(self, runtime: float = RUNTIME) -> None:
-        """qpbenchmark's four tolerance sets, with a 1 s time limit."""
+        """qpbenchmark's tolerances with a 1 s time limit (:meth:`define_solver_settings` keeps two)."""
         super().define_tolerances(runtime=runtime)
+
+    def define_solver_settings(self) -> None:
+        """qpbenchmark's ``default`` and ``high_accuracy`` solver settings (rnnctl's presets)."""
+        super().define_solver_settings()  # reads every tolerance set: filter both after it
+        self.solver_settings = {k: v for k, v in self.solver_settings.items() if k in SETTINGS}
+        self.tolerances = {k: v for k, v in self.tolerances.items() if k in SETTINGS}
 
     @property
     def title(self) -> str:
@@ -78,9 +99,11 @@ class RnnctlTestSet(TestSet):
             "min ½|θ̇|² s.t. J θ̇ = ẋd + k(xd − x), joint-velocity box with joint-limit escape, "
             f"obstacle rows J_o θ̇ ≤ B (Xu, Zhou & Li 2019, QP (11)); {span('n')} variables, "
             f"{span('equalities')} equality and {span('rows')} inequality rows, dense. "
-            f"{bad} of them are infeasible as posed (the task asks "
-            "more than the velocity limits allow): no solver can succeed on those, and rnnctl's "
-            "controllers solve a softened QP there. Exported by `rnnctl bench --export`."
+            f"{bad} of them are infeasible as posed (the task asks more than the velocity limits "
+            "allow): those are given as the softened QP rnnctl's controllers solve there (names "
+            f"ending in `{SOFTENED}`: the tracking and obstacle rows get slacks weighted 1e6 and 1e9, "
+            "so they are ill-conditioned). Exported by `rnnctl bench --export`; the reference "
+            "solutions are in the export's solutions/ folder."
         )
 
     @property
@@ -90,22 +113,23 @@ class RnnctlTestSet(TestSet):
     def __iter__(self) -> Iterator[Problem]:
         """The problems, read from disk on every pass (no solver sees another's arrays)."""
         for q in load_export(self.folder):
-            yield Problem.from_qpsolvers(q.problem, q.entry.name)
+            yield Problem.from_qpsolvers(*benchmark_problem(q))
 
 
 def compare(results_csv: Path, folder: Path, settings: str = "high_accuracy") -> str:
     """A Markdown table: qpbenchmark's DAQP and OSQP rows against rnnctl's on the same problems.
 
-    Per solver, over the feasible problems: qpbenchmark's success rate (its CSV, its
-    tolerances), its median runtime; the same call repeated here (qpbenchmark's
-    ``time_solve_problem`` with the test set's settings) and its x graded against θ̇*;
-    and rnnctl's own solve of the file: DAQP raw (``daqp.solve`` on prebuilt arrays, as the
-    benchmark's ``daqp (raw)`` row) and ``OSQPSolver("high").step`` from a fresh solver.
+    Per solver, on the problems as qpbenchmark gets them (:func:`benchmark_problem`), apart on
+    the feasible QPs (11) and the softened QPs: qpbenchmark's success rate (its CSV, its
+    tolerances) and median runtime; the same call repeated here (qpbenchmark's
+    ``time_solve_problem`` with the test set's settings), its x graded against θ̇*; and
+    rnnctl's own solve of the same problem: DAQP raw (``daqp.solve`` on prebuilt arrays, the
+    benchmark's ``daqp (raw)``) and ``OSQPSolver("high").step`` from a fresh solver on QP (11)
+    (its softened fallback where (11) is infeasible).
     """
     import pandas
     from qpbenchmark.utils import time_solve_problem
 
-    from rnnctl.bench.grading import primal_residual
     from rnnctl.solvers import make_solver
     from rnnctl.solvers.daqp_ import DAQPArrays
 
@@ -113,54 +137,75 @@ def compare(results_csv: Path, folder: Path, settings: str = "high_accuracy") ->
     tol = test_set.tolerances[settings]
     df = pandas.read_csv(results_csv)
     loaded = load_export(Path(folder))
-    feasible = [q for q in loaded if q.entry.feasible]
-    names = {q.entry.name for q in feasible}
     lines = [
-        f"qpbenchmark `{settings}` (primal/dual/gap ≤ {tol.primal:g}) against rnnctl on the same "
-        f"{len(feasible)} feasible problems of `{folder}` (of {len(loaded)}); times in µs (median).",
+        f"qpbenchmark `{settings}` (primal, dual residual and gap ≤ {tol.primal:g}; failures count at "
+        f"its {tol.runtime:g} s limit in its own runtime figures) against rnnctl on the same problems "
+        f"of `{folder}`; runtimes are medians over the problems the solver found, in µs; error = "
+        "max |x − θ̇*|∞ over them [rad/s].",
         "",
-        "| solver | qpbenchmark success | qpbenchmark runtime | repeated call: found | repeated call: "
-        "max \\|x − θ̇*\\|∞ | repeated call: runtime | rnnctl: found | rnnctl: max \\|x − θ̇*\\|∞ | "
+        "| solver | problems | qpbenchmark: success | qpbenchmark: runtime | repeated call: found | "
+        "repeated call: error | repeated call: runtime | rnnctl: found | rnnctl: error | "
         "rnnctl: runtime | rnnctl call |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for solver in ("daqp", "osqp"):
-        rows = df[(df.solver == solver) & (df.settings == settings) & df.problem.isin(names)]
-        ok = rows.found & (rows.primal_residual < tol.primal) & (rows.dual_residual < tol.dual)
-        ok &= rows.duality_gap < tol.gap
         kwargs = test_set.solver_settings[settings][solver]
-        again_err, again_t, again_found, own_err, own_t, own_found = [], [], 0, [], [], 0
-        for q in feasible:
-            problem = Problem.from_qpsolvers(q.problem, q.entry.name)
-            sol, runtime = time_solve_problem(problem, solver, **kwargs)
-            if sol.found and sol.x is not None:
-                again_found += 1
-                again_err.append(float(np.max(np.abs(sol.x - q.x_star))))
-            again_t.append(runtime)
-            if solver == "daqp":
-                arrays = DAQPArrays.of(q.problem)
-                t0 = time_ns()
-                x, flag = arrays.solve()
-                own_t.append((time_ns() - t0) * 1e-9)
-                found = flag > 0 and primal_residual(q.problem, x) <= 1e-6
-            else:
-                impl = make_solver("osqp")
-                t0 = time_ns()
-                s = impl.step(q.problem)
-                own_t.append((time_ns() - t0) * 1e-9)
-                x = s.x
-                found = bool(s.found) and not (s.extras or {}).get("infeasible", False)
-            if found:
-                own_found += 1
-                own_err.append(float(np.max(np.abs(np.asarray(x) - q.x_star))))
-        call = "`daqp.solve` on prebuilt arrays" if solver == "daqp" else '`OSQPSolver("high").step`, fresh'
-        lines.append(
-            f"| {solver} | {100 * ok.mean():.1f} % of {len(rows)} | {1e6 * rows.runtime.median():.1f} | "
-            f"{again_found}/{len(feasible)} | {max(again_err, default=np.inf):.1e} | "
-            f"{1e6 * np.median(again_t):.1f} | {own_found}/{len(feasible)} | "
-            f"{max(own_err, default=np.inf):.1e} | {1e6 * np.median(own_t):.1f} | {call} |"
-        )
+        for kind, subset in (("QP (11)", True), ("softened", False)):
+            group = [q for q in loaded if q.entry.feasible == subset]
+            if not group:
+                continue
+            names = {benchmark_problem(q)[1] for q in group}
+            rows = df[(df.solver == solver) & (df.settings == settings) & df.problem.isin(names)]
+            ok = rows.found & (rows.primal_residual < tol.primal) & (rows.dual_residual < tol.dual)
+            ok &= rows.duality_gap < tol.gap
+            again, own = _Tally(), _Tally()
+            for q in group:
+                problem, name = benchmark_problem(q)
+                sol, runtime = time_solve_problem(Problem.from_qpsolvers(problem, name), solver, **kwargs)
+                again.add(sol.found and sol.x is not None, sol.x, q.x_star, runtime)
+                if solver == "daqp":
+                    arrays = DAQPArrays.of(problem)
+                    t0 = time_ns()
+                    x, flag = arrays.solve()
+                    t1 = time_ns()
+                    own.add(flag > 0, x, q.x_star, (t1 - t0) * 1e-9)
+                else:
+                    impl = make_solver("osqp")
+                    t0 = time_ns()
+                    out = impl.step(q.problem)
+                    t1 = time_ns()
+                    own.add(bool(out.found) and out.x is not None, out.x, q.x_star, (t1 - t0) * 1e-9)
+            found_runtime = rows.runtime[rows.found]
+            call = (
+                "`daqp.solve`, prebuilt arrays"
+                if solver == "daqp"
+                else '`OSQPSolver("high").step` on (11), fresh'
+            )
+            lines.append(
+                f"| {solver} | {len(group)} {kind} | {100 * ok.mean():.1f} % | "
+                f"{1e6 * found_runtime.median():.1f} | {again.cells()} | {own.cells()} | {call} |"
+            )
     return "\n".join(lines) + "\n"
+
+
+class _Tally:
+    """Found count, worst error against θ̇* and runtimes of one solver on a group of problems."""
+
+    def __init__(self):
+        self.found, self.total, self.errors, self.times = 0, 0, [], []
+
+    def add(self, found: bool, x, x_star: np.ndarray, runtime: float) -> None:
+        self.total += 1
+        if found:
+            self.found += 1
+            n = x_star.size
+            self.errors.append(float(np.max(np.abs(np.asarray(x)[:n] - x_star))))
+            self.times.append(runtime)
+
+    def cells(self) -> str:
+        err = f"{max(self.errors):.1e}" if self.errors else "n/a"
+        t = f"{1e6 * np.median(self.times):.1f}" if self.times else "n/a"
+        return f"{self.found}/{self.total} | {err} | {t}"
 
 
 def time_ns() -> int:
