@@ -83,6 +83,13 @@ class InvalidObstacle(InvalidInput):
     """An obstacle (or a measurement of one) has the wrong shape or non-finite values."""
 
 
+class StampError(InvalidObstacle):
+    """A measurement's time stamp does not fit the controller's clock: older than the
+    obstacle's previous update, or more than the problem's ``stamp_horizon`` ahead of the
+    next tick (stamps are in the time base of ``Controller.step``'s t: see
+    :class:`rnnctl.Clock`)."""
+
+
 class EmptyPointCloud(InvalidObstacle):
     """A point cloud was given no point (an empty cloud would silently switch avoidance off)."""
 

@@ -184,6 +184,7 @@ def test_cloud_updates_reach_the_next_tick():
     problem = ControlProblem(robot, [cloud], TARGET)
     assert np.all(problem.build(Q0, 0.0).problem.h == INACTIVE)
     near = rng.uniform(-0.3, 0.3, (10_000, 3)) + [0.25, -0.3, 0.35]
+    problem.stamp_horizon = 0.2  # extrapolate the measurement by up to 0.2 s (default 0.05 s)
     problem.update_obstacles(near, velocities=[0.0, 0.1, 0.0], t=0.5)
     tick = problem.build(Q0, 0.6)
     assert np.all(tick.problem.h < INACTIVE)
@@ -196,34 +197,58 @@ def test_cloud_updates_reach_the_next_tick():
     _assert_equals_reference(problem, [(Q0, 0.6), (Q0 + 0.1, 0.7)])
 
 
-@pytest.mark.parametrize("shape", ["normal", "wall", "clusters", "far"])
+@pytest.mark.parametrize(
+    "shape", ["normal", "wall", "clusters", "far", "flat", "line", "duplicates", "dense-spot", "static"]
+)
 def test_nearest_k_against_a_full_sort(shape):
-    """The grid search finds exactly the K nearest of a full sort: spread, flat (a depth
-    sensor's wall), clustered, and critical points outside the cloud's box; points moving."""
+    """The grid search finds exactly the K nearest of a full sort: spread, thin (a depth
+    sensor's wall), clustered, critical points outside the cloud's box; degenerate clouds
+    (exactly flat, collinear, half the points at one position, a dense spot that the index
+    refines by grids of its own); points moving (and not)."""
     rng = np.random.default_rng(8)
     cloud = rng.normal(size=(2000, 3))
     if shape == "wall":
         cloud[:, 2] = 0.001 * cloud[:, 2]
     elif shape == "clusters":
         cloud = rng.normal(size=(4, 3))[rng.integers(0, 4, 2000)] + 0.02 * cloud
-    vel = rng.normal(size=(2000, 3))
+    elif shape == "flat":
+        cloud[:, 2] = 0.25
+    elif shape == "line":
+        cloud[:, 1:] = [0.1, -0.2]
+    elif shape == "duplicates":
+        cloud[1000:] = cloud[7]
+    elif shape == "dense-spot":
+        cloud[:1500] = 1e-4 * cloud[:1500] + 0.3
+    vel = np.zeros_like(cloud) if shape == "static" else rng.normal(size=(2000, 3))
+    if shape == "duplicates":
+        vel[1000:] = vel[7]
     pts = rng.normal(size=(20, 3)) * (4.0 if shape == "far" else 1.0)
+    if shape == "dense-spot":
+        pts[:10] = 0.3 + rng.normal(size=(10, 3)) * 1e-4
     radii = rng.uniform(0, 0.1, 20)
     K, influence, dt = 5, 0.3 if shape != "far" else 3.0, 0.01
     out, best = np.zeros((20, K, 10)), np.zeros((20, K), dtype=np.int64)
-    nearest_k(cloud, vel, dt, pts, radii, influence, out, best, *CloudGrid(cloud).args())
+    grid = CloudGrid(cloud, vel)
+    if shape == "dense-spot":
+        assert grid.refined > 0  # the spot has grids of its own
+    nearest_k(grid.index, dt, pts, radii, influence, out, best)
     moved = cloud + vel * dt
     found = 0
     for i in range(20):
         dist = np.linalg.norm(pts[i] - moved, axis=1)
-        order = [j for j in np.argsort(dist) if dist[j] - radii[i] <= influence][:K]
-        np.testing.assert_array_equal(best[i, : len(order)], order)
+        order = [j for j in np.argsort(dist, kind="stable") if dist[j] - radii[i] <= influence][:K]
+        got = best[i, : len(order)]
+        # ties (duplicated points) may be broken either way: the distances are what is exact
+        np.testing.assert_allclose(dist[got], dist[order], atol=1e-12)
+        assert len(set(got.tolist())) == len(order)
+        if shape != "duplicates":
+            np.testing.assert_array_equal(got, order)
         assert np.all(best[i, len(order) :] == -1) and np.all(np.isinf(out[i, len(order) :, 0]))
-        np.testing.assert_allclose(out[i, : len(order), 0], dist[order], atol=1e-12)
-        np.testing.assert_allclose(out[i, : len(order), 4:7], moved[order], atol=1e-12)
-        np.testing.assert_allclose(out[i, : len(order), 7:10], vel[order], atol=0)
+        np.testing.assert_allclose(out[i, : len(order), 0], dist[got], atol=1e-12)
+        np.testing.assert_allclose(out[i, : len(order), 4:7], moved[got], atol=1e-12)
+        np.testing.assert_allclose(out[i, : len(order), 7:10], vel[got], atol=0)
         found += len(order)
-    assert 0 < found < 20 * K  # full and partly empty slots both occur
+    assert 0 < found <= 20 * K
 
 
 # -- convex meshes ----------------------------------------------------------------------

@@ -40,150 +40,353 @@ from rnnctl.obstacles.proximity import EXTERNAL
 NEIGHBOURS = 8
 #: Default influence distance [m] (clearance beyond which a point gets no row).
 INFLUENCE = 0.3
+#: The velocities of a cloud given none: (0, 3), every point at rest.
+_NO_VELOCITY = np.zeros((0, 3))
+
+
+#: Points per cell the grids aim at (cubic cells over the axes the points span).
+PER_CELL = 4.0
+#: A cell holding more points than this gets a grid of its own (up to :data:`DEPTH` levels).
+LEAF_MAX = 32
+#: Levels of refinement below the top grid.
+DEPTH = 3
+#: Slot kinds (a slot is one grid cell): a list of points; a list of identical points (same
+#: position and velocity); a value >= 0 is the node (grid) refining the cell.
+LEAF, SAME = -1, -2
 
 
 @njit(cache=True)
-def grid_shape(cloud):
-    """A uniform grid over the cloud's bounding box, ~4 points per cell if spread evenly:
-    (lower corner (3,) [m], cell size [m], cells per axis (3,) int64), at most 128 cells
-    along an axis and 8N + 64 in all."""
-    n = cloud.shape[0]
-    lo, hi = _bounds(cloud)
-    extent = np.maximum(hi - lo, 1e-9)
-    cell = max(np.cbrt(extent[0] * extent[1] * extent[2] * 4.0 / n), extent.max() / 128.0, 1e-9)
-    dims = np.empty(3, dtype=np.int64)
+def _cell_size(lo, hi, count):
+    """Cell size [m] and cells per axis for ``count`` points in the box [lo, hi] (3,): about
+    :data:`PER_CELL` points per cell over the axes the box spans (a flat cloud gets a 2-D
+    grid, a line a 1-D one, a single position one cell), at most 4·count/PER_CELL + 8 cells."""
+    target = max(count / PER_CELL, 1.0)
+    e = np.empty(3)
+    for k in range(3):
+        e[k] = max(hi[k] - lo[k], 0.0)
+    s = np.sort(e)[::-1]  # largest extent first
+    cell = 0.0
+    for axes in (3, 2, 1):
+        prod = 1.0
+        for k in range(axes):
+            prod *= s[k]
+        if prod <= 0.0:
+            continue
+        c = (prod / target) ** (1.0 / axes)
+        if axes == 1 or c <= s[axes - 1]:  # the thinnest spanned axis is at least a cell wide
+            cell = c
+            break
+    dims = np.ones(3, dtype=np.int64)
+    if cell <= 0.0:
+        return 1.0, dims
     while True:
+        total = 1
         for k in range(3):
-            dims[k] = int(np.floor(extent[k] / cell)) + 1
-        if dims[0] * dims[1] * dims[2] <= 8 * n + 64:
-            return lo, cell, dims
+            dims[k] = int(e[k] / cell) + 1
+            total *= dims[k]
+        if total <= 4.0 * target + 8.0:
+            return cell, dims
         cell *= 1.25
 
 
 @njit(cache=True)
-def _bounds(cloud):
-    lo, hi = cloud[0].copy(), cloud[0].copy()
-    for j in range(1, cloud.shape[0]):
-        for k in range(3):
-            lo[k] = min(lo[k], cloud[j, k])
-            hi[k] = max(hi[k], cloud[j, k])
-    return lo, hi
+def ingest(src, dst):
+    """Copy the points ``src`` (N, 3), any layout, into ``dst`` (N, 3) and bound them.
+
+    Returns:
+        (first row holding a NaN or an inf, or −1; lower corner (3,); upper corner (3,)).
+    """
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    for j in range(src.shape[0]):
+        x, y, z = src[j, 0], src[j, 1], src[j, 2]
+        if not (np.isfinite(x) and np.isfinite(y) and np.isfinite(z)):
+            return j, lo, hi
+        dst[j, 0], dst[j, 1], dst[j, 2] = x, y, z
+        lo[0], lo[1], lo[2] = min(lo[0], x), min(lo[1], y), min(lo[2], z)
+        hi[0], hi[1], hi[2] = max(hi[0], x), max(hi[1], y), max(hi[2], z)
+    return -1, lo, hi
 
 
 @njit(cache=True)
-def grid_sort(cloud, lo, cell, dims, start, order):
-    """Counting sort of the points by grid cell: cell k holds ``order[start[k]:start[k + 1]]``."""
-    n = cloud.shape[0]
-    ny, nz = dims[1], dims[2]
-    cells = np.empty(n, dtype=np.int64)
-    for k in range(start.shape[0]):
-        start[k] = 0
-    for j in range(n):
-        ix = min(int((cloud[j, 0] - lo[0]) / cell), dims[0] - 1)
-        iy = min(int((cloud[j, 1] - lo[1]) / cell), ny - 1)
-        iz = min(int((cloud[j, 2] - lo[2]) / cell), nz - 1)
-        c = (ix * ny + iy) * nz + iz
-        cells[j] = c
-        start[c + 1] += 1
-    for k in range(1, start.shape[0]):
-        start[k] += start[k - 1]
-    fill = start[:-1].copy()
-    for j in range(n):
-        order[fill[cells[j]]] = j
-        fill[cells[j]] += 1
+def _bucket(pts, src_i, b, e, lo, cell, dims, slot0, slots, dst_i, cellof):
+    """Counting sort of the points ``src_i[b:e]`` (rows of ``pts``; ``src_i`` empty: rows
+    b:e themselves) by cell of the grid (lo, cell, dims) into ``dst_i[b:e]``: cell c
+    becomes slot ``slot0 + c``, the range ``dst_i[slots[slot0 + c, 1]:slots[slot0 + c, 2]]``."""
+    nx1, ny, nz = dims[0] - 1, dims[1], dims[2]
+    ny1, nz1 = ny - 1, nz - 1
+    ncell = dims[0] * ny * nz
+    inv = 1.0 / cell  # a rounding of the index is covered by the search's slack
+    lx, ly, lz = lo[0], lo[1], lo[2]
+    direct = src_i.shape[0] == 0
+    for c in range(slot0, slot0 + ncell):
+        slots[c, 2] = 0
+    for k in range(b, e):
+        j = k if direct else src_i[k]
+        ix = min(max(int((pts[j, 0] - lx) * inv), 0), nx1)
+        iy = min(max(int((pts[j, 1] - ly) * inv), 0), ny1)
+        iz = min(max(int((pts[j, 2] - lz) * inv), 0), nz1)
+        c = slot0 + (ix * ny + iy) * nz + iz
+        cellof[k] = c
+        slots[c, 2] += 1
+    run = b
+    for c in range(slot0, slot0 + ncell):
+        k = slots[c, 2]
+        slots[c, 0], slots[c, 1], slots[c, 2] = LEAF, run, run  # the end is the fill position
+        run += k
+    for k in range(b, e):
+        c = cellof[k]
+        row = slots[c, 2]
+        slots[c, 2] = row + 1
+        dst_i[row] = k if direct else src_i[k]
 
 
 @njit(cache=True)
-def _visit(grid, c, A, limit, sq, best, i, count):
-    """Offer the points of grid cell ``c`` to the sorted K best of critical point i."""
-    cloud, velocity, dt, start, order = grid
-    ax, ay, az = A
+def build_index(pts, vel, lo, hi):
+    """The search index of a cloud: a uniform grid over its bounding box, cells of more than
+    :data:`LEAF_MAX` points refined by grids over their own points (:data:`DEPTH` levels), a
+    cell of identical points (position and velocity) marked :data:`SAME`. O(N) per level: a
+    counting sort per grid, no comparison sort; the points themselves are not moved.
+
+    Args:
+        pts: Points at their stamp, shape (N, 3) [m], N >= 1, finite, C-contiguous.
+        vel: Their velocities, shape (N, 3) [m/s], or (0, 3): all zero.
+        lo, hi: The points' bounding box (3,) [m] (:func:`ingest`).
+
+    Returns:
+        (pts, vel; idx (N,): rows of ``pts`` in cell order; node_f (M, 4): lower corner and
+        cell size of each grid; node_i (M, 4): cells per axis and first slot; slots (S, 3):
+        kind (:data:`LEAF`, :data:`SAME` or a node), first and end position in ``idx``;
+        vmax: the largest speed [m/s]; slack [m]: a bound on the rounding of cell indices).
+    """
+    n = pts.shape[0]
+    vmax = 0.0
+    for j in range(vel.shape[0]):
+        vmax = max(vmax, vel[j, 0] ** 2 + vel[j, 1] ** 2 + vel[j, 2] ** 2)
+    big = 0.0
+    for k in range(3):
+        big = max(big, abs(lo[k]), abs(hi[k]))
+    max_nodes = 1 + DEPTH * (n // (LEAF_MAX + 1) + 1)
+    max_slots = (DEPTH + 1) * int(4.0 * n / PER_CELL + 8.0) + 8 * max_nodes + 8
+    node_f = np.empty((max_nodes, 4))
+    node_i = np.empty((max_nodes, 4), dtype=np.int64)
+    slots = np.empty((max_slots, 3), dtype=np.int64)
+    idx, cellof = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+    cell, dims = _cell_size(lo, hi, n)
+    node_f[0, :3], node_f[0, 3] = lo, cell
+    node_i[0, :3], node_i[0, 3] = dims, 0
+    _bucket(pts, idx[:0], 0, n, lo, cell, dims, 0, slots, idx, cellof)
+    nodes = 1
+    used = dims[0] * dims[1] * dims[2]
+    level_begin, level_end = 0, used  # the slots of the current level
+    tmp = idx[:0]  # a copy of a refined cell's positions (made on first use)
+    moving = vmax > 0.0
+    for depth in range(DEPTH + 1):
+        for s in range(level_begin, level_end):
+            b, e = slots[s, 1], slots[s, 2]
+            if e - b <= LEAF_MAX:
+                continue
+            same = True
+            j0 = idx[b]
+            clo, chi = pts[j0].copy(), pts[j0].copy()
+            for q in range(b + 1, e):
+                j = idx[q]
+                for k in range(3):
+                    x = pts[j, k]
+                    clo[k] = min(clo[k], x)
+                    chi[k] = max(chi[k], x)
+                    same = same and x == pts[j0, k] and (not moving or vel[j, k] == vel[j0, k])
+            if same:
+                slots[s, 0] = SAME
+                continue
+            if depth == DEPTH:
+                continue
+            cell, dims = _cell_size(clo, chi, e - b)
+            ncell = dims[0] * dims[1] * dims[2]
+            if ncell == 1 or used + ncell > max_slots or nodes == max_nodes:
+                continue
+            if tmp.shape[0] == 0:
+                tmp = idx.copy()
+            else:
+                tmp[b:e] = idx[b:e]
+            node_f[nodes, :3], node_f[nodes, 3] = clo, cell
+            node_i[nodes, :3], node_i[nodes, 3] = dims, used
+            _bucket(pts, tmp, b, e, clo, cell, dims, used, slots, idx, cellof)
+            slots[s, 0] = nodes
+            nodes += 1
+            used += ncell
+        level_begin, level_end = level_end, used
+        if level_begin == level_end:
+            break
+    slack = 1e-12 * (1.0 + big)
+    return pts, vel, idx, node_f[:nodes].copy(), node_i[:nodes].copy(), slots[:used].copy(), np.sqrt(vmax), slack
+
+
+@njit(cache=True)
+def _gap(A, lo, cell, ix, iy, iz):
+    """Distance [m] from A to the box of cell (ix, iy, iz) of a grid (lower corner lo)."""
+    g2 = 0.0
+    for k in range(3):
+        i = ix if k == 0 else (iy if k == 1 else iz)
+        a = lo[k] + i * cell
+        x = A[k]
+        if x < a:
+            g2 += (a - x) ** 2
+        elif x > a + cell:
+            g2 += (x - a - cell) ** 2
+    return np.sqrt(g2)
+
+
+@njit(cache=True)
+def _visit(index, s, A, dt, limit, margin, sq, best, i, count, stack):
+    """Offer the points of slot ``s`` (and of its refining grids) to the sorted K best of
+    critical point i; ``margin`` is subtracted from every cell's distance (drift, rounding)."""
+    pts, vel, idx, node_f, node_i, slots = index[0], index[1], index[2], index[3], index[4], index[5]
+    ax, ay, az = A[0], A[1], A[2]
     K = sq.shape[0]
-    for idx in range(start[c], start[c + 1]):
-        j = order[idx]
-        dx = ax - (cloud[j, 0] + velocity[j, 0] * dt)
-        dy = ay - (cloud[j, 1] + velocity[j, 1] * dt)
-        dz = az - (cloud[j, 2] + velocity[j, 2] * dt)
-        s = dx * dx + dy * dy + dz * dz
-        if s > limit or (count == K and s >= sq[K - 1]):
+    moving = index[6] > 0.0
+    top = 0
+    stack[0] = s
+    top = 1
+    while top > 0:
+        top -= 1
+        s = stack[top]
+        kind, b, e = slots[s, 0], slots[s, 1], slots[s, 2]
+        if kind >= 0:  # a refined cell: its own grid's cells, those that can hold a nearer point
+            lo, cell = node_f[kind, :3], node_f[kind, 3]
+            nx_, ny_, nz_, first = node_i[kind, 0], node_i[kind, 1], node_i[kind, 2], node_i[kind, 3]
+            for ix in range(nx_):
+                for iy in range(ny_):
+                    for iz in range(nz_):
+                        c = first + (ix * ny_ + iy) * nz_ + iz
+                        if slots[c, 2] == slots[c, 1]:
+                            continue
+                        g = _gap(A, lo, cell, ix, iy, iz) - margin
+                        if g > 0.0 and (g * g > limit or (count == K and g * g >= sq[K - 1])):
+                            continue
+                        stack[top] = c
+                        top += 1
             continue
-        slot = count if count < K else K - 1
-        while slot > 0 and sq[slot - 1] > s:  # insertion into the sorted K best
-            sq[slot] = sq[slot - 1]
-            best[i, slot] = best[i, slot - 1]
-            slot -= 1
-        sq[slot] = s
-        best[i, slot] = j
-        if count < K:
-            count += 1
+        for q in range(b, e):
+            k = idx[q]
+            if moving:
+                dx = ax - (pts[k, 0] + vel[k, 0] * dt)
+                dy = ay - (pts[k, 1] + vel[k, 1] * dt)
+                dz = az - (pts[k, 2] + vel[k, 2] * dt)
+            else:
+                dx, dy, dz = ax - pts[k, 0], ay - pts[k, 1], az - pts[k, 2]
+            d2 = dx * dx + dy * dy + dz * dz
+            if d2 > limit or (count == K and d2 >= sq[K - 1]):
+                if kind == SAME:
+                    break  # the same distance for every point of the cell
+                continue
+            slot = count if count < K else K - 1
+            while slot > 0 and sq[slot - 1] > d2:  # insertion into the sorted K best
+                sq[slot] = sq[slot - 1]
+                best[i, slot] = best[i, slot - 1]
+                slot -= 1
+            sq[slot] = d2
+            best[i, slot] = k
+            if count < K:
+                count += 1
     return count
 
 
 @njit(cache=True)
-def nearest_k(cloud, velocity, dt, points, radii, influence, out, best, lo, cell, dims, start, order):
+def nearest_k(index, dt, points, radii, influence, out, best):
     """The K nearest cloud points to each critical point, within the influence distance.
 
-    The grid (:func:`grid_shape`, :func:`grid_sort`) is searched in rings of cells around
-    A_i's cell, nearest first; the search stops when no unvisited cell can hold a point
-    nearer than the K-th found (or within reach), so the result is exactly the K nearest.
+    The top grid of :func:`build_index` is searched in rings of cells around the cell
+    nearest A_i, nearest ring first; a cell (or a refining grid's cell) is opened only if
+    its box can hold a point nearer than the K-th found and within reach, and the search
+    stops when the region beyond the rings visited cannot (its distance from A_i is exact,
+    A_i inside the grid's box or not). So the result is exactly the K nearest, at a cost
+    that follows the points near A_i, not the grid's size: a point 0.3 m above a flat table
+    opens a few cells.
 
     Args:
-        cloud: Points p_k at their stamp, shape (N, 3) [m]; velocity: (N, 3) [m/s];
-            dt: time since the stamp [s] (points move as p_k + v_k dt).
+        index: :func:`build_index` of the points at their stamp (they move as p_k + v_k dt).
+        dt: Time since the stamp [s].
         points: Critical points A_i, (a, 3) [m]. radii: r_i, (a,) [m].
         influence: Largest clearance |p − A_i| − r_i that gets a row [m].
         out: (a, K, 10): distance (+inf: empty slot), unit normal from p to A_i, witness p,
             velocity of p; nearest first.
-        best: (a, K) int64 scratch: the selected point indices (−1: empty).
-        lo, cell, dims, start, order: The grid of the points at their stamp.
+        best: (a, K) int64: the selected points' indices in the cloud (−1: empty).
     """
+    pts, vel, idx, node_f, node_i, slots, vmax, slack = index
     a, K = out.shape[0], out.shape[1]
     sq = np.empty(K)
-    drift = 0.0  # the farthest a point has moved since the grid was built
-    for j in range(cloud.shape[0]):
-        v2 = velocity[j, 0] ** 2 + velocity[j, 1] ** 2 + velocity[j, 2] ** 2
-        drift = max(drift, np.sqrt(v2) * abs(dt))
-    nx_, ny_, nz_ = dims[0], dims[1], dims[2]
+    pick = np.empty((a, K), dtype=np.int64)
+    stack = np.empty(slots.shape[0] + 1, dtype=np.int64)
+    margin = vmax * abs(dt) + slack  # how far a point may be from its cell's box
+    lo, cell = node_f[0, :3], node_f[0, 3]
+    nx_, ny_, nz_ = node_i[0, 0], node_i[0, 1], node_i[0, 2]
+    n_ = (nx_, ny_, nz_)
+    A, c, outk = np.empty(3), np.empty(3, dtype=np.int64), np.empty(3)
     for i in range(a):
-        ax, ay, az = points[i, 0], points[i, 1], points[i, 2]
+        A[0], A[1], A[2] = points[i, 0], points[i, 1], points[i, 2]
         reach = influence + radii[i]
         limit = reach * reach if reach > 0.0 else 0.0
         count = 0
         for k in range(K):
-            best[i, k] = -1
+            pick[i, k] = -1
             sq[k] = np.inf
-        grid, A = (cloud, velocity, dt, start, order), (ax, ay, az)
-        cx = int(np.floor((ax - lo[0]) / cell))
-        cy = int(np.floor((ay - lo[1]) / cell))
-        cz = int(np.floor((az - lo[2]) / cell))
-        last = max(max(cx, nx_ - 1 - cx), max(max(cy, ny_ - 1 - cy), max(cz, nz_ - 1 - cz)))
-        r = 0
-        while r <= last:
-            for ix in range(max(cx - r, 0), min(cx + r, nx_ - 1) + 1):
-                for iy in range(max(cy - r, 0), min(cy + r, ny_ - 1) + 1):
-                    base = (ix * ny_ + iy) * nz_
-                    if abs(ix - cx) == r or abs(iy - cy) == r:
-                        for iz in range(max(cz - r, 0), min(cz + r, nz_ - 1) + 1):
-                            count = _visit(grid, base + iz, A, limit, sq, best, i, count)
-                    else:
-                        if 0 <= cz - r < nz_:
-                            count = _visit(grid, base + cz - r, A, limit, sq, best, i, count)
-                        if r > 0 and 0 <= cz + r < nz_:
-                            count = _visit(grid, base + cz + r, A, limit, sq, best, i, count)
-            bound = r * cell - drift  # every point in the rings beyond is at least this far
-            if bound > 0.0 and (bound * bound > limit or (count == K and bound * bound >= sq[K - 1])):
+        out2 = 0.0  # squared distance from A to the grid's box, and per axis
+        for k in range(3):
+            hi = lo[k] + n_[k] * cell
+            c[k] = min(max(int(np.floor((A[k] - lo[k]) / cell)), 0), n_[k] - 1)
+            outk[k] = 0.0
+            if A[k] < lo[k]:
+                outk[k] = lo[k] - A[k]
+            elif A[k] > hi:
+                outk[k] = A[k] - hi
+            out2 += outk[k] ** 2
+        g = np.sqrt(out2) - margin
+        if g > 0.0 and g * g > limit:
+            r = -1  # the whole cloud is out of reach
+        else:
+            r = 0
+        while r >= 0:
+            for ix in range(max(c[0] - r, 0), min(c[0] + r, nx_ - 1) + 1):
+                for iy in range(max(c[1] - r, 0), min(c[1] + r, ny_ - 1) + 1):
+                    shell = abs(ix - c[0]) == r or abs(iy - c[1]) == r
+                    for iz in range(max(c[2] - r, 0), min(c[2] + r, nz_ - 1) + 1):
+                        if not shell and abs(iz - c[2]) != r:
+                            continue
+                        s = (ix * ny_ + iy) * nz_ + iz
+                        if slots[s, 2] == slots[s, 1]:
+                            continue
+                        g = _gap(A, lo, cell, ix, iy, iz) - margin
+                        if g > 0.0 and (g * g > limit or (count == K and g * g >= sq[K - 1])):
+                            continue
+                        count = _visit(index, s, A, dt, limit, margin, sq, pick, i, count, stack)
+            # every cell beyond ring r lies in a slab of the grid's box beyond a face of the
+            # rings visited: the nearest such slab bounds every point not yet seen
+            bound2 = np.inf
+            for k in range(3):
+                if c[k] + r < n_[k] - 1:
+                    gk = max(lo[k] + (c[k] + r + 1) * cell - A[k], 0.0)
+                    bound2 = min(bound2, out2 - outk[k] ** 2 + gk * gk)
+                if c[k] - r > 0:
+                    gk = max(A[k] - (lo[k] + (c[k] - r) * cell), 0.0)
+                    bound2 = min(bound2, out2 - outk[k] ** 2 + gk * gk)
+            if bound2 == np.inf:
+                break  # every cell visited
+            g = np.sqrt(bound2) - margin
+            if g > 0.0 and (g * g > limit or (count == K and g * g >= sq[K - 1])):
                 break
             r += 1
+        ax, ay, az = A[0], A[1], A[2]
         for k in range(K):
-            j = best[i, k]
-            if j < 0:
+            p = pick[i, k]
+            if p < 0:
+                best[i, k] = -1
                 out[i, k, 0] = np.inf
-                for c in range(1, 10):
-                    out[i, k, c] = 0.0
+                for col in range(1, 10):
+                    out[i, k, col] = 0.0
                 continue
-            wx = cloud[j, 0] + velocity[j, 0] * dt
-            wy = cloud[j, 1] + velocity[j, 1] * dt
-            wz = cloud[j, 2] + velocity[j, 2] * dt
+            best[i, k] = p
+            vx, vy, vz = (vel[p, 0], vel[p, 1], vel[p, 2]) if vel.shape[0] else (0.0, 0.0, 0.0)
+            wx, wy, wz = pts[p, 0] + vx * dt, pts[p, 1] + vy * dt, pts[p, 2] + vz * dt
             dist = np.sqrt(sq[k])
             if dist > 1e-12:
                 nx, ny, nz = (ax - wx) / dist, (ay - wy) / dist, (az - wz) / dist
@@ -192,7 +395,7 @@ def nearest_k(cloud, velocity, dt, points, radii, influence, out, best, lo, cell
             out[i, k, 0] = dist
             out[i, k, 1], out[i, k, 2], out[i, k, 3] = nx, ny, nz
             out[i, k, 4], out[i, k, 5], out[i, k, 6] = wx, wy, wz
-            out[i, k, 7], out[i, k, 8], out[i, k, 9] = velocity[j, 0], velocity[j, 1], velocity[j, 2]
+            out[i, k, 7], out[i, k, 8], out[i, k, 9] = vx, vy, vz
 
 
 @njit(cache=True)
@@ -231,40 +434,50 @@ def representatives(out, best, radii, prims):
 
 
 class CloudGrid:
-    """The grid of a cloud's points (built once per update), for :func:`nearest_k`."""
+    """The search index of a cloud's points (:func:`build_index`), for :func:`nearest_k`.
 
-    def __init__(self, cloud: np.ndarray):
-        self.lo, self.cell, self.dims = grid_shape(cloud)
-        self.start = np.zeros(int(np.prod(self.dims)) + 1, dtype=np.int64)
-        self.order = np.zeros(cloud.shape[0], dtype=np.int64)
-        grid_sort(cloud, self.lo, self.cell, self.dims, self.start, self.order)
+    Args:
+        cloud: Points, shape (N, 3) [m], finite, N >= 1.
+        velocity: Their velocities, (N, 3) or (3,) [m/s]; zero by default.
+    """
 
-    def args(self) -> tuple:
-        """The grid arguments of :func:`nearest_k`."""
-        return self.lo, self.cell, self.dims, self.start, self.order
+    def __init__(self, cloud: np.ndarray, velocity: np.ndarray | None = None):
+        cloud = np.asarray(cloud, dtype=float)
+        pts = np.empty((cloud.shape[0], 3))
+        bad, lo, hi = ingest(cloud, pts)
+        if bad >= 0:
+            raise InvalidObstacle(f"point cloud point {bad} is not finite")
+        vel = np.zeros((0, 3)) if velocity is None else np.ascontiguousarray(
+            np.broadcast_to(np.asarray(velocity, dtype=float), pts.shape)
+        )
+        #: The tuple :func:`nearest_k` takes.
+        self.index = build_index(pts, vel, lo, hi)
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        """Cells per axis of the top grid."""
+        return tuple(int(x) for x in self.index[4][0, :3])
+
+    @property
+    def refined(self) -> int:
+        """Number of cells refined by grids of their own."""
+        return int(self.index[3].shape[0] - 1)
 
 
-def _cloud(value, what: str, count: int | None = None) -> np.ndarray:
-    """A finite (N, 3) array (N = ``count`` if given, else N >= 1)."""
+def _array(value, what: str) -> np.ndarray:
     try:
-        p = np.asarray(value, dtype=float)
+        return np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise InvalidObstacle(
-            f"{what} must be an (N, 3) array of numbers, got {type(value).__name__}"
-        ) from exc
+        raise InvalidObstacle(f"{what} must be an (N, 3) array of numbers, got {type(value).__name__}") from exc
+
+
+def _shape(p: np.ndarray, what: str, count: int | None = None) -> None:
+    """Refuse anything but (N, 3) (N = ``count`` if given, else N >= 1)."""
     if p.ndim == 2 and p.shape[0] == 0 or p.size == 0:
         raise EmptyPointCloud(f"{what} is empty: a point cloud needs at least one point")
     if p.ndim != 2 or p.shape[1] != 3 or (count is not None and p.shape[0] != count):
         want = "(N, 3)" if count is None else f"({count}, 3)"
         raise InvalidObstacle(f"{what} must have shape {want}, got shape {p.shape}")
-    if np.isfinite(p.sum()):  # one pass; a NaN or inf anywhere makes the sum non-finite
-        return np.ascontiguousarray(p)
-    bad = ~np.isfinite(p).all(axis=1)  # (or the sum overflowed: then no row is bad)
-    if bad.any():
-        raise InvalidObstacle(
-            f"{what} holds {int(bad.sum())} non-finite point(s), the first at index {int(np.argmax(bad))}"
-        )
-    return np.ascontiguousarray(p)
 
 
 class PointCloud(Obstacle):
@@ -310,28 +523,50 @@ class PointCloud(Obstacle):
         """
         self.assign(*self.validate(positions, velocities))
 
-    def validate(self, positions, velocities=None) -> tuple[np.ndarray, np.ndarray]:
-        """Checked (points (N, 3), velocities (N, 3)) for :meth:`assign`; raises as :meth:`set_positions`."""
-        points = _cloud(positions, "point cloud positions")
-        if velocities is None:
-            zeros = getattr(self, "_zeros", None)
-            if zeros is None or zeros.shape != points.shape:
-                zeros = self._zeros = np.zeros_like(points)
-            return points, zeros
-        try:
-            v = np.asarray(velocities, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise InvalidObstacle(
-                f"point cloud velocities must be numbers, got {type(velocities).__name__}"
-            ) from exc
-        if v.shape == (3,):
-            v = np.broadcast_to(v, points.shape)
-        return points, _cloud(v, "point cloud velocities", points.shape[0])
+    def validate(self, positions, velocities=None) -> tuple[np.ndarray, np.ndarray, tuple]:
+        """Checked points and velocities and their search index, for :meth:`assign` (the
+        obstacle is not changed); raises as :meth:`set_positions`.
 
-    def assign(self, points: np.ndarray, velocities: np.ndarray) -> None:
-        """Take points and velocities that :meth:`validate` returned."""
-        self.points, self.velocities = points, np.ascontiguousarray(velocities)
-        self._grid = None  # built at the next tick that needs it
+        The points are copied (a caller may reuse its buffer for the next frame) in the one
+        compiled pass that checks them, and indexed (:func:`build_index`): O(N), no sort.
+        """
+        p = _array(positions, "point cloud positions")
+        _shape(p, "point cloud positions")
+        n = p.shape[0]
+        spare = getattr(self, "_spare", None)  # two buffers in turn: no allocation per frame
+        pts = spare if spare is not None and spare.shape[0] == n else np.empty((n, 3))
+        bad, lo, hi = ingest(p, pts)
+        if bad >= 0:
+            raise InvalidObstacle(f"point cloud positions hold a non-finite point, the first at index {bad}")
+        if velocities is None:
+            vel = _NO_VELOCITY
+        else:
+            v = _array(velocities, "point cloud velocities")
+            if v.shape == (3,):
+                v = np.broadcast_to(v, (n, 3))
+            _shape(v, "point cloud velocities", n)
+            vel = np.empty((n, 3))
+            bad, _, _ = ingest(v, vel)
+            if bad >= 0:
+                raise InvalidObstacle(
+                    f"point cloud velocities hold a non-finite velocity, the first at index {bad}"
+                )
+        return pts, vel, build_index(pts, vel, lo, hi)
+
+    def assign(self, points: np.ndarray, velocities: np.ndarray, index: tuple | None = None) -> None:
+        """Take what :meth:`validate` returned (points (N, 3), velocities (N, 3) or (0, 3):
+        zero, and their index)."""
+        old = getattr(self, "points", None)
+        self.points, self._velocities = points, velocities
+        #: The search index (:func:`build_index`), built by :meth:`validate`: a tick only searches it.
+        self.index = index if index is not None else CloudGrid(points, velocities if velocities.size else None).index
+        self._spare = old if old is not None and old is not points else None
+
+    @property
+    def velocities(self) -> np.ndarray:
+        """Velocity of every point, shape (N, 3) [m/s]."""
+        v = self._velocities
+        return v if v.shape[0] else np.zeros_like(self.points)
 
     def external_geometry(self, prims, points, radii, t, out) -> None:
         """The K nearest points per critical point (:func:`nearest_k`); ``prims`` are this
@@ -341,11 +576,8 @@ class PointCloud(Obstacle):
         a = points.shape[0]
         if self._best.shape[0] != a:
             self._best = np.zeros((a, self.neighbours), dtype=np.int64)
-        if self._grid is None:
-            self._grid = CloudGrid(self.points)
         dt = float(t - prims[0, 7])
-        nearest_k(self.points, self.velocities, dt, points, radii, self.influence, out, self._best,
-                  *self._grid.args())  # fmt: skip
+        nearest_k(self.index, dt, points, radii, self.influence, out, self._best)
         representatives(out, self._best, radii, prims)
 
     def coal_geometries(self) -> list:

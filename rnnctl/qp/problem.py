@@ -24,11 +24,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rnnctl.exceptions import InvalidInput, InvalidObstacle
+from rnnctl.exceptions import InvalidInput, InvalidObstacle, StampError
 from rnnctl.obstacles.obstacle import Obstacle
 from rnnctl.obstacles.proximity import WIDTH
 from rnnctl.qp.assembly import Assembly, TickQP
 from rnnctl.qp.class_k import ClassK
+from rnnctl.qp.measurements import _LiveState, hold_at_horizon, stamp_rows
 from rnnctl.qp.obstacle_rows import load_external
 from rnnctl.qp.targets import CALLABLE, Target
 from rnnctl.qp.tasks import POSE, PoseTask, PositionTask, make_task
@@ -206,74 +207,150 @@ class ControlProblem:
         self._callable = target if target.code == CALLABLE else None
 
     def update_obstacles(self, positions, velocities=None, t: float | None = None) -> None:
-        """Move the obstacles to measured positions.
+        """Move the obstacles to measured positions, stamped in the controller's time base.
 
         Args:
             positions: One entry per obstacle, each shaped like its reference points
-                (a shape or a mesh: its centre (dim,); a point set: (b, dim); a point
-                cloud: any (N, 3), N >= 1); a single array is accepted for a single
-                obstacle.
+                (a shape or a mesh: its centre (dim,); a point set: (b, dim), (dim,) for
+                b = 1; a point cloud: any (N, 3), N >= 1); ``None`` leaves that obstacle
+                as it is (its stamp too: a 30 Hz cloud beside a 1 kHz sphere). A single
+                array is accepted for a single obstacle.
             velocities: Measured velocities in the same layout [m/s] (a point cloud's
                 entry may be None: zero, or (3,) for all its points); None estimates them
                 from successive positions (finite differences, low-pass filtered with
                 time constant ``velocity_filter``; zero at the first update) for every
                 obstacle but point clouds, whose points have no identity between updates
                 (zero velocity).
-            t: Time of the measurement [s]; None stamps it with the next tick's time.
+            t: Time of the measurement [s], in the time base of the ``t`` given to
+                ``Controller.step`` (see :class:`rnnctl.Clock` to run on
+                ``time.monotonic()``); None stamps it with the next tick's time.
 
         Raises:
-            InvalidObstacle: Wrong number of entries, wrong shapes, or non-finite values
-                (nothing is changed then).
+            InvalidObstacle: Wrong number of entries, wrong shapes (every array's shape is
+                checked, not only its size: a transposed array is refused), or non-finite
+                values.
             EmptyPointCloud: A point cloud's entry has no point.
+            StampError: ``t`` is older than the previous update of an obstacle it moves, or
+                more than :attr:`stamp_horizon` ahead of the next tick.
+
+        Nothing is changed when it raises. A stamp ahead of the next tick is checked here
+        against the latest tick, and again at the next tick (the first update may come
+        before any tick).
         """
-        if t is not None and not (_number(t) and np.isfinite(t)):
-            raise InvalidObstacle(f"t must be a finite number [s], got {t!r}")
+        if t is not None:
+            if not (_number(t) and np.isfinite(t)):
+                raise InvalidObstacle(f"t must be a finite number [s], got {t!r}")
+            t = float(t)
+        live = self._live_state()
         pos = self._entries(positions, "positions")
         vel = None if velocities is None else self._entries(velocities, "velocities")
-        shaped, clouds = [], []
+        shaped, staged = [], []
         for i, ob in enumerate(self.obstacles):
-            if ob.keeps_positions:
-                clouds.append((ob, pos[i], None if vel is None else vel[i]))
+            if pos[i] is None:
+                if vel is not None and vel[i] is not None and not ob.keeps_positions:
+                    raise InvalidObstacle(f"velocities[{i}] is given but positions[{i}] is None")
                 continue
-            shaped.append(
-                (self._slices[i], self._shaped(pos[i], i, "positions"),
-                 None if vel is None else self._shaped(vel[i], i, "velocities"))
-            )  # fmt: skip
-        staged = [(ob, ob.validate(p, v)) for ob, p, v in clouds]  # all checked before any change
-        m = self.space_dim
-        for ob, (p, v) in staged:
-            ob.assign(p, v)
-        for sl, p, v in shaped:
-            self.prims[sl, 1 : 1 + m] = p
+            v = None if vel is None else vel[i]
+            if ob.keeps_positions:
+                staged.append((i, ob, ob.validate(pos[i], v)))  # checked (and indexed) before any change
+            else:
+                shaped.append(
+                    (i, self._shaped(pos[i], i, "positions"), None if v is None else self._shaped(v, i, "velocities"))
+                )
+        if t is not None:
+            self._check_stamp(t, [i for i, *_ in shaped] + [i for i, *_ in staged])
+        m, prims = self.space_dim, self.prims
+        for i, ob, args in staged:
+            ob.assign(*args)
+        rows = live.rows
+        rows[:] = False
+        for i, p, v in shaped:
+            sl = self._slices[i]
+            prims[sl, 1 : 1 + m] = p
+            live.given[sl] = v is not None
             if v is not None:
-                self.prims[sl, 4 : 4 + m] = v
-        self._measured_velocity = vel is not None
+                prims[sl, 4 : 4 + m] = v
+            rows[sl] = True
+        for i, ob, _ in staged:
+            rows[self._slices[i]] = True
+            live.moving[self._slices[i]] = ob.index[6] > 0.0
+        live.measured |= rows
         if t is None:
-            self._pending[:] = True
-            self._has_pending = True
+            self._pending |= rows
+            self._has_pending = bool(self._pending.any())
         else:
-            self._stamp(float(t))
+            self._stamp(t, rows)
+            live.unchecked = live.unchecked or live.t_tick is None
+        live.watch = True
 
-    def _stamp(self, t: float) -> None:
-        m = self.space_dim
-        p = self.prims
-        if not self._measured_velocity:
-            dt = t - self._last[:, 6]
-            ok = (dt > 0) & self._updated & self._estimable
-            raw = np.zeros((p.shape[0], m))
-            raw[ok] = (p[ok, 1 : 1 + m] - self._last[ok, :m]) / dt[ok, None]
-            alpha = np.where(ok, dt / (self.velocity_filter + dt), 0.0) if self.velocity_filter else ok * 1.0
-            prev = self._last[:, 3 : 3 + m]
-            est = self._estimable
-            p[est, 4 : 4 + m] = (prev + alpha[:, None] * (raw - prev))[est]
-        p[:, 7] = t
-        self._last[:] = p[:, 1:8]
-        self._pending[:] = False
-        self._has_pending = False
-        self._updated = True
+    #: Default of :attr:`stamp_horizon` [s].
+    STAMP_HORIZON = 0.05
+
+    @property
+    def stamp_horizon(self) -> float:
+        """How far [s] a measurement stamp may lie ahead of the next tick, and how far a
+        measured obstacle is extrapolated from its stamp (default :attr:`STAMP_HORIZON`).
+
+        An obstacle moved by :meth:`update_obstacles` stamped s is, at tick t, where its
+        velocity takes it by min(t − s, horizon): a measurement is not extrapolated beyond
+        the horizon (a sensor that falls silent leaves its obstacle where it was predicted
+        at s + horizon, at rest). A stamp more than the horizon ahead of the next tick is
+        refused (:class:`~rnnctl.exceptions.StampError`), so no extrapolation back in time
+        exceeds it either. Obstacles never updated keep their constant-velocity model.
+        """
+        return self._live_state().horizon
+
+    @stamp_horizon.setter
+    def stamp_horizon(self, value: float) -> None:
+        if not (_number(value) and np.isfinite(value) and value > 0):
+            raise InvalidInput(f"stamp_horizon must be a positive number [s], got {value!r}")
+        self._live_state().horizon = float(value)
+
+    def _live_state(self) -> _LiveState:
+        live = self.__dict__.get("_live")
+        if live is None:
+            live = self._live = _LiveState(self.obstacle_count, self.STAMP_HORIZON)
+        return live
+
+    def _check_stamp(self, t: float, updated: list[int]) -> None:
+        """Refuse a stamp older than a moved obstacle's previous one, or beyond the horizon."""
+        live = self._live_state()
+        for i in updated:
+            row = self._slices[i].start
+            if live.seen[row] and t < self._last[row, 6]:
+                raise StampError(
+                    f"update_obstacles(t={t!r}): older than obstacle {i}'s previous update "
+                    f"(t = {self._last[row, 6]!r} s); stamps must not go back in time"
+                )
+        if live.t_tick is not None:
+            period = live.t_tick - live.t_tick_prev if live.t_tick_prev is not None else 0.0
+            self._refuse_ahead(t, live.t_tick + period, "next tick")
+
+    def _refuse_ahead(self, t: float, tick: float, which: str) -> None:
+        horizon = self._live_state().horizon
+        if t > tick + horizon:
+            raise StampError(
+                f"update_obstacles(t={t!r}): {t - tick:.6g} s ahead of the {which} (t = {tick!r} s), "
+                f"more than stamp_horizon = {horizon} s; stamps must be in the time base of "
+                "Controller.step's t (rnnctl.Clock converts time.monotonic() stamps)"
+            )
+
+    def _stamp(self, t: float, rows: np.ndarray | None = None) -> None:
+        """Stamp ``rows`` (default: the pending ones) with ``t``, estimating velocities."""
+        live = self._live_state()
+        if rows is None:  # pending updates, stamped at this tick (never before their previous stamp)
+            rows = self._pending.copy()
+            t = max(t, float(np.max(self._last[rows & live.seen, 6], initial=-np.inf)))
+        moving = stamp_rows(self.prims, self._last, rows, self._estimable, live.given, live.seen, live.moving,
+                            t, self.velocity_filter, self.space_dim)  # fmt: skip
+        self._pending &= ~rows
+        self._has_pending = bool(self._pending.any())
+        live.seen |= rows
+        if moving:
+            live.due = min(live.due, t + live.horizon)
 
     def _entries(self, values, what: str) -> list:
-        """``values`` as one entry per obstacle."""
+        """``values`` as one entry per obstacle (an entry may be None)."""
         if len(self.obstacles) == 1 and not (isinstance(values, (list, tuple)) and len(values) == 1):
             values = [values]
         if not isinstance(values, (list, tuple)) or len(values) != len(self.obstacles):
@@ -284,19 +361,34 @@ class ControlProblem:
         return list(values)
 
     def _shaped(self, v, i: int, what: str) -> np.ndarray:
-        """Entry ``i`` as (count, dim) finite numbers."""
+        """Entry ``i`` as (count, dim) finite numbers: its shape must be (count, dim), or
+        (dim,) for one point; a transposed or flattened array is refused."""
         count, m = self._counts[i], self.space_dim
         want = f"{what}[{i}] must be {count} point(s) of {m} finite numbers"
+        shape = f"({m},) or (1, {m})" if count == 1 else f"({count}, {m})"
         try:
             arr = np.asarray(v, dtype=float)
         except (TypeError, ValueError) as exc:
             raise InvalidObstacle(f"{want}, got {v!r}") from exc
-        if arr.size != count * m:
-            raise InvalidObstacle(f"{want}, got shape {arr.shape}")
-        arr = arr.reshape(count, m)
-        if not np.all(np.isfinite(arr)):
+        if arr.shape != (count, m) and not (count == 1 and arr.shape == (m,)):
+            raise InvalidObstacle(f"{want}, shape {shape}, got shape {arr.shape}")
+        if not np.isfinite(arr).all():
             raise InvalidObstacle(f"{want}, got {arr.tolist()!r}")
-        return arr
+        return arr.reshape(count, m)
+
+    def _watch(self, t: float) -> None:
+        """At every tick after an update: record the tick, check stamps made before any tick
+        against it, and hold measured obstacles at their horizon (see :attr:`stamp_horizon`)."""
+        live = self._live
+        if live.unchecked:
+            live.unchecked = False
+            rows = live.seen & ~self._pending
+            if rows.any():
+                ahead = int(np.argmax(np.where(rows, self.prims[:, 7], -np.inf)))
+                self._refuse_ahead(float(self.prims[ahead, 7]), t, "first tick")
+        live.t_tick_prev, live.t_tick = live.t_tick, t
+        if t > live.due:
+            live.due = hold_at_horizon(self.prims, live.moving, self._estimable, t, live.horizon, self.space_dim)
 
     def reference_points(self, t: float) -> np.ndarray:
         """Where the obstacles are at ``t`` [s]: their centres or points, shape (b, dim)."""
@@ -312,13 +404,18 @@ class ControlProblem:
     def needs_prepare(self) -> bool:
         """Whether :meth:`prepare` has work this tick (a pending update, a target callable,
         or meshes and point clouds)."""
-        return self._has_pending or self._callable is not None or bool(self._external)
+        return (
+            self._has_pending or self._callable is not None or bool(self._external)
+            or "_live" in self.__dict__ and self._live.watch
+        )  # fmt: skip
 
     def prepare(self, t: float) -> None:
         """Per-tick work done in Python before the compiled assembly (stamps, callables, the
         geometry of EXTERNAL rows). Pinocchio must have run at the tick's q."""
         if self._has_pending:
             self._stamp(t)
+        if "_live" in self.__dict__:
+            self._watch(t)
         if self._callable is not None:
             self._callable.fill(self.target_packed, t)
         if self._external:
