@@ -96,48 +96,92 @@ def ingest(src, dst):
     Returns:
         (first row holding a NaN or an inf, or −1; lower corner (3,); upper corner (3,)).
     """
-    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    lx = ly = lz = np.inf
+    hx = hy = hz = -np.inf
+    s = 0.0  # NaN and inf propagate through x·0 (cheaper than a test per value)
     for j in range(src.shape[0]):
         x, y, z = src[j, 0], src[j, 1], src[j, 2]
-        if not (np.isfinite(x) and np.isfinite(y) and np.isfinite(z)):
-            return j, lo, hi
         dst[j, 0], dst[j, 1], dst[j, 2] = x, y, z
-        lo[0], lo[1], lo[2] = min(lo[0], x), min(lo[1], y), min(lo[2], z)
-        hi[0], hi[1], hi[2] = max(hi[0], x), max(hi[1], y), max(hi[2], z)
+        s += x * 0.0 + y * 0.0 + z * 0.0
+        lx = x if x < lx else lx
+        ly = y if y < ly else ly
+        lz = z if z < lz else lz
+        hx = x if x > hx else hx
+        hy = y if y > hy else hy
+        hz = z if z > hz else hz
+    lo, hi = np.array([lx, ly, lz]), np.array([hx, hy, hz])
+    if s == 0.0:
+        return -1, lo, hi
+    for j in range(src.shape[0]):
+        if not (np.isfinite(src[j, 0]) and np.isfinite(src[j, 1]) and np.isfinite(src[j, 2])):
+            return j, lo, hi
     return -1, lo, hi
 
 
 @njit(cache=True)
-def _bucket(pts, src_i, b, e, lo, cell, dims, slot0, slots, dst_i, cellof):
+def _bucket(pts, src_i, b, e, lo, cell, dims, slot0, slots, dst_i, cellof, fill):
     """Counting sort of the points ``src_i[b:e]`` (rows of ``pts``; ``src_i`` empty: rows
     b:e themselves) by cell of the grid (lo, cell, dims) into ``dst_i[b:e]``: cell c
-    becomes slot ``slot0 + c``, the range ``dst_i[slots[slot0 + c, 1]:slots[slot0 + c, 2]]``."""
+    becomes slot ``slot0 + c``, the range ``dst_i[slots[slot0 + c, 1]:slots[slot0 + c, 2]]``.
+
+    The histogram and the scatter go through the points in four interleaved streams: a
+    sensor's points come in scan order, several in a row falling in one cell, and one
+    stream would wait on each increment of that cell's counter."""
     nx1, ny, nz = dims[0] - 1, dims[1], dims[2]
     ny1, nz1 = ny - 1, nz - 1
     ncell = dims[0] * ny * nz
     inv = 1.0 / cell  # a rounding of the index is covered by the search's slack
     lx, ly, lz = lo[0], lo[1], lo[2]
     direct = src_i.shape[0] == 0
-    for c in range(slot0, slot0 + ncell):
-        slots[c, 2] = 0
-    for k in range(b, e):
-        j = k if direct else src_i[k]
-        ix = min(max(int((pts[j, 0] - lx) * inv), 0), nx1)
-        iy = min(max(int((pts[j, 1] - ly) * inv), 0), ny1)
-        iz = min(max(int((pts[j, 2] - lz) * inv), 0), nz1)
-        c = slot0 + (ix * ny + iy) * nz + iz
-        cellof[k] = c
-        slots[c, 2] += 1
+    if direct:  # the top grid: rows in order (a loop of its own, without the indirection)
+        for k in range(b, e):  # x >= lo: truncation is the floor (and 0 for a rounding below)
+            ix = np.int64((pts[k, 0] - lx) * inv)
+            iy = np.int64((pts[k, 1] - ly) * inv)
+            iz = np.int64((pts[k, 2] - lz) * inv)
+            ix = ix if ix < nx1 else nx1
+            iy = iy if iy < ny1 else ny1
+            iz = iz if iz < nz1 else nz1
+            cellof[k] = (ix * ny + iy) * nz + iz
+    else:
+        for k in range(b, e):
+            j = src_i[k]
+            ix = np.int64((pts[j, 0] - lx) * inv)
+            iy = np.int64((pts[j, 1] - ly) * inv)
+            iz = np.int64((pts[j, 2] - lz) * inv)
+            ix = ix if ix < nx1 else nx1
+            iy = iy if iy < ny1 else ny1
+            iz = iz if iz < nz1 else nz1
+            cellof[k] = (ix * ny + iy) * nz + iz
+    for c in range(ncell):
+        fill[c] = 0
+    q = (e - b) // 4
+    for k in range(b, b + q):
+        fill[cellof[k]] += 1
+        fill[cellof[k + q]] += 1
+        fill[cellof[k + 2 * q]] += 1
+        fill[cellof[k + 3 * q]] += 1
+    for k in range(b + 4 * q, e):
+        fill[cellof[k]] += 1
     run = b
-    for c in range(slot0, slot0 + ncell):
-        k = slots[c, 2]
-        slots[c, 0], slots[c, 1], slots[c, 2] = LEAF, run, run  # the end is the fill position
-        run += k
-    for k in range(b, e):
+    for c in range(ncell):
+        count = fill[c]
+        slots[slot0 + c, 0], slots[slot0 + c, 1], slots[slot0 + c, 2] = LEAF, run, run + count
+        fill[c] = run
+        run += count
+    for k0 in range(b, b + q):
+        for k in (k0, k0 + q, k0 + 2 * q, k0 + 3 * q):
+            c = cellof[k]
+            row = fill[c]
+            fill[c] = row + 1
+            dst_i[row] = k
+    for k in range(b + 4 * q, e):
         c = cellof[k]
-        row = slots[c, 2]
-        slots[c, 2] = row + 1
-        dst_i[row] = k if direct else src_i[k]
+        row = fill[c]
+        fill[c] = row + 1
+        dst_i[row] = k
+    if not direct:  # dst_i holds positions k in src_i: map them to rows
+        for k in range(b, e):
+            dst_i[k] = src_i[dst_i[k]]
 
 
 @njit(cache=True)
@@ -153,28 +197,31 @@ def build_index(pts, vel, lo, hi):
         lo, hi: The points' bounding box (3,) [m] (:func:`ingest`).
 
     Returns:
-        (pts, vel; idx (N,): rows of ``pts`` in cell order; node_f (M, 4): lower corner and
-        cell size of each grid; node_i (M, 4): cells per axis and first slot; slots (S, 3):
+        (pts, vel; idx (N,): rows of ``pts`` in cell order; node_f (M, 7): lower corner, cell
+        size and upper corner of each grid (a cell's box is clipped to the corners, which
+        bound the grid's points); node_i (M, 4): cells per axis and first slot; slots (S, 3):
         kind (:data:`LEAF`, :data:`SAME` or a node), first and end position in ``idx``;
         vmax: the largest speed [m/s]; slack [m]: a bound on the rounding of cell indices).
     """
     n = pts.shape[0]
     vmax = 0.0
     for j in range(vel.shape[0]):
-        vmax = max(vmax, vel[j, 0] ** 2 + vel[j, 1] ** 2 + vel[j, 2] ** 2)
+        v2 = vel[j, 0] * vel[j, 0] + vel[j, 1] * vel[j, 1] + vel[j, 2] * vel[j, 2]
+        vmax = v2 if v2 > vmax else vmax
     big = 0.0
     for k in range(3):
         big = max(big, abs(lo[k]), abs(hi[k]))
     max_nodes = 1 + DEPTH * (n // (LEAF_MAX + 1) + 1)
     max_slots = (DEPTH + 1) * int(4.0 * n / PER_CELL + 8.0) + 8 * max_nodes + 8
-    node_f = np.empty((max_nodes, 4))
+    node_f = np.empty((max_nodes, 7))
     node_i = np.empty((max_nodes, 4), dtype=np.int64)
     slots = np.empty((max_slots, 3), dtype=np.int64)
     idx, cellof = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+    fill = np.empty(int(4.0 * n / PER_CELL + 8.0) + 1, dtype=np.int64)
     cell, dims = _cell_size(lo, hi, n)
-    node_f[0, :3], node_f[0, 3] = lo, cell
+    node_f[0, :3], node_f[0, 3], node_f[0, 4:] = lo, cell, hi
     node_i[0, :3], node_i[0, 3] = dims, 0
-    _bucket(pts, idx[:0], 0, n, lo, cell, dims, 0, slots, idx, cellof)
+    _bucket(pts, idx[:0], 0, n, lo, cell, dims, 0, slots, idx, cellof, fill)
     nodes = 1
     used = dims[0] * dims[1] * dims[2]
     level_begin, level_end = 0, used  # the slots of the current level
@@ -208,9 +255,9 @@ def build_index(pts, vel, lo, hi):
                 tmp = idx.copy()
             else:
                 tmp[b:e] = idx[b:e]
-            node_f[nodes, :3], node_f[nodes, 3] = clo, cell
+            node_f[nodes, :3], node_f[nodes, 3], node_f[nodes, 4:] = clo, cell, chi
             node_i[nodes, :3], node_i[nodes, 3] = dims, used
-            _bucket(pts, tmp, b, e, clo, cell, dims, used, slots, idx, cellof)
+            _bucket(pts, tmp, b, e, clo, cell, dims, used, slots, idx, cellof, fill)
             slots[s, 0] = nodes
             nodes += 1
             used += ncell
@@ -221,30 +268,61 @@ def build_index(pts, vel, lo, hi):
     return pts, vel, idx, node_f[:nodes].copy(), node_i[:nodes].copy(), slots[:used].copy(), np.sqrt(vmax), slack
 
 
-@njit(cache=True)
-def _gap(A, lo, cell, ix, iy, iz):
-    """Distance [m] from A to the box of cell (ix, iy, iz) of a grid (lower corner lo)."""
+@njit(cache=True, inline="always")
+def _gap(ax, ay, az, node, cell, ix, iy, iz):
+    """Distance [m] from A to the box of cell (ix, iy, iz) of a grid (``node``: its row of
+    ``node_f``), clipped to the box of the grid's points."""
     g2 = 0.0
     for k in range(3):
+        x = ax if k == 0 else (ay if k == 1 else az)
         i = ix if k == 0 else (iy if k == 1 else iz)
-        a = lo[k] + i * cell
-        x = A[k]
+        a = node[k] + i * cell
+        b = a + cell
+        b = b if b < node[4 + k] else node[4 + k]
         if x < a:
-            g2 += (a - x) ** 2
-        elif x > a + cell:
-            g2 += (x - a - cell) ** 2
+            g2 += (a - x) * (a - x)
+        elif x > b:
+            g2 += (x - b) * (x - b)
     return np.sqrt(g2)
+
+
+@njit(cache=True, inline="always")
+def _scan(pts, vel, idx, b, e, same, moving, ax, ay, az, dt, limit, sq, best, i, count):
+    """Offer the points ``idx[b:e]`` to the sorted K best (``sq``, ``best[i]``) of A."""
+    K = sq.shape[0]
+    for q in range(b, e):
+        k = idx[q]
+        if moving:
+            dx = ax - (pts[k, 0] + vel[k, 0] * dt)
+            dy = ay - (pts[k, 1] + vel[k, 1] * dt)
+            dz = az - (pts[k, 2] + vel[k, 2] * dt)
+        else:
+            dx, dy, dz = ax - pts[k, 0], ay - pts[k, 1], az - pts[k, 2]
+        d2 = dx * dx + dy * dy + dz * dz
+        if d2 > limit or (count == K and d2 >= sq[K - 1]):
+            if same:
+                break  # the same distance for every point of the cell
+            continue
+        slot = count if count < K else K - 1
+        while slot > 0 and sq[slot - 1] > d2:  # insertion into the sorted K best
+            sq[slot] = sq[slot - 1]
+            best[i, slot] = best[i, slot - 1]
+            slot -= 1
+        sq[slot] = d2
+        best[i, slot] = k
+        if count < K:
+            count += 1
+    return count
 
 
 @njit(cache=True)
 def _visit(index, s, A, dt, limit, margin, sq, best, i, count, stack):
-    """Offer the points of slot ``s`` (and of its refining grids) to the sorted K best of
+    """Offer the points of a refined slot ``s`` (through its grids) to the sorted K best of
     critical point i; ``margin`` is subtracted from every cell's distance (drift, rounding)."""
     pts, vel, idx, node_f, node_i, slots = index[0], index[1], index[2], index[3], index[4], index[5]
     ax, ay, az = A[0], A[1], A[2]
     K = sq.shape[0]
     moving = index[6] > 0.0
-    top = 0
     stack[0] = s
     top = 1
     while top > 0:
@@ -252,7 +330,7 @@ def _visit(index, s, A, dt, limit, margin, sq, best, i, count, stack):
         s = stack[top]
         kind, b, e = slots[s, 0], slots[s, 1], slots[s, 2]
         if kind >= 0:  # a refined cell: its own grid's cells, those that can hold a nearer point
-            lo, cell = node_f[kind, :3], node_f[kind, 3]
+            node, cell = node_f[kind], node_f[kind, 3]
             nx_, ny_, nz_, first = node_i[kind, 0], node_i[kind, 1], node_i[kind, 2], node_i[kind, 3]
             for ix in range(nx_):
                 for iy in range(ny_):
@@ -260,34 +338,13 @@ def _visit(index, s, A, dt, limit, margin, sq, best, i, count, stack):
                         c = first + (ix * ny_ + iy) * nz_ + iz
                         if slots[c, 2] == slots[c, 1]:
                             continue
-                        g = _gap(A, lo, cell, ix, iy, iz) - margin
+                        g = _gap(ax, ay, az, node, cell, ix, iy, iz) - margin
                         if g > 0.0 and (g * g > limit or (count == K and g * g >= sq[K - 1])):
                             continue
                         stack[top] = c
                         top += 1
             continue
-        for q in range(b, e):
-            k = idx[q]
-            if moving:
-                dx = ax - (pts[k, 0] + vel[k, 0] * dt)
-                dy = ay - (pts[k, 1] + vel[k, 1] * dt)
-                dz = az - (pts[k, 2] + vel[k, 2] * dt)
-            else:
-                dx, dy, dz = ax - pts[k, 0], ay - pts[k, 1], az - pts[k, 2]
-            d2 = dx * dx + dy * dy + dz * dz
-            if d2 > limit or (count == K and d2 >= sq[K - 1]):
-                if kind == SAME:
-                    break  # the same distance for every point of the cell
-                continue
-            slot = count if count < K else K - 1
-            while slot > 0 and sq[slot - 1] > d2:  # insertion into the sorted K best
-                sq[slot] = sq[slot - 1]
-                best[i, slot] = best[i, slot - 1]
-                slot -= 1
-            sq[slot] = d2
-            best[i, slot] = k
-            if count < K:
-                count += 1
+        count = _scan(pts, vel, idx, b, e, kind == SAME, moving, ax, ay, az, dt, limit, sq, best, i, count)
     return count
 
 
@@ -318,27 +375,28 @@ def nearest_k(index, dt, points, radii, influence, out, best):
     pick = np.empty((a, K), dtype=np.int64)
     stack = np.empty(slots.shape[0] + 1, dtype=np.int64)
     margin = vmax * abs(dt) + slack  # how far a point may be from its cell's box
-    lo, cell = node_f[0, :3], node_f[0, 3]
+    top_node, lo, hi, cell = node_f[0], node_f[0, :3], node_f[0, 4:], node_f[0, 3]
+    moving = vmax > 0.0
     nx_, ny_, nz_ = node_i[0, 0], node_i[0, 1], node_i[0, 2]
     n_ = (nx_, ny_, nz_)
     A, c, outk = np.empty(3), np.empty(3, dtype=np.int64), np.empty(3)
     for i in range(a):
         A[0], A[1], A[2] = points[i, 0], points[i, 1], points[i, 2]
+        ax, ay, az = A[0], A[1], A[2]
         reach = influence + radii[i]
         limit = reach * reach if reach > 0.0 else 0.0
         count = 0
         for k in range(K):
             pick[i, k] = -1
             sq[k] = np.inf
-        out2 = 0.0  # squared distance from A to the grid's box, and per axis
+        out2 = 0.0  # squared distance from A to the box of the points, and per axis
         for k in range(3):
-            hi = lo[k] + n_[k] * cell
             c[k] = min(max(int(np.floor((A[k] - lo[k]) / cell)), 0), n_[k] - 1)
             outk[k] = 0.0
             if A[k] < lo[k]:
                 outk[k] = lo[k] - A[k]
-            elif A[k] > hi:
-                outk[k] = A[k] - hi
+            elif A[k] > hi[k]:
+                outk[k] = A[k] - hi[k]
             out2 += outk[k] ** 2
         g = np.sqrt(out2) - margin
         if g > 0.0 and g * g > limit:
@@ -353,12 +411,17 @@ def nearest_k(index, dt, points, radii, influence, out, best):
                         if not shell and abs(iz - c[2]) != r:
                             continue
                         s = (ix * ny_ + iy) * nz_ + iz
-                        if slots[s, 2] == slots[s, 1]:
+                        kind, b, e = slots[s, 0], slots[s, 1], slots[s, 2]
+                        if e == b:
                             continue
-                        g = _gap(A, lo, cell, ix, iy, iz) - margin
+                        g = _gap(ax, ay, az, top_node, cell, ix, iy, iz) - margin
                         if g > 0.0 and (g * g > limit or (count == K and g * g >= sq[K - 1])):
                             continue
-                        count = _visit(index, s, A, dt, limit, margin, sq, pick, i, count, stack)
+                        if kind < 0:
+                            count = _scan(pts, vel, idx, b, e, kind == SAME, moving, ax, ay, az, dt, limit,
+                                          sq, pick, i, count)  # fmt: skip
+                        else:
+                            count = _visit(index, s, A, dt, limit, margin, sq, pick, i, count, stack)
             # every cell beyond ring r lies in a slab of the grid's box beyond a face of the
             # rings visited: the nearest such slab bounds every point not yet seen
             bound2 = np.inf
@@ -375,7 +438,6 @@ def nearest_k(index, dt, points, radii, influence, out, best):
             if g > 0.0 and (g * g > limit or (count == K and g * g >= sq[K - 1])):
                 break
             r += 1
-        ax, ay, az = A[0], A[1], A[2]
         for k in range(K):
             p = pick[i, k]
             if p < 0:
