@@ -11,7 +11,9 @@ import pinocchio as pin
 import pytest
 
 from rnnctl.cli import main
+from rnnctl import Controller, ControlProblem, FixedPoint
 from rnnctl.exceptions import InvalidFrame, RobotModelError
+from rnnctl.robot.build import AmbiguousTaskFrame
 from rnnctl.robot.catalog import ARMS, installed_arms
 from rnnctl.robot.loading import (
     available_robots,
@@ -92,17 +94,84 @@ def test_unknown_robot_lists_the_available_names():
         assert name in str(info.value)
 
 
-def test_urdf_path_default_task_frame_is_the_chain_end():
-    r = load_robot(_erd("ur_description/urdf/ur5_robot.urdf"))
-    assert r.task_frame == "tool0" and r.n == 6
-    assert r.a == load_robot("ur5").a  # same points, generated from the same meshes
-    with pytest.raises(RobotSpecError, match=r"\[task_frame\] the model branches.*panda_finger_joint"):
+def test_urdf_path_default_task_frame_is_the_chain_end_or_refused_with_candidates():
+    iiwa = load_robot(models_dir() / "iiwa14.urdf")  # a serial chain with one end link
+    assert iiwa.task_frame == "flange" == load_robot("iiwa14").task_frame
+    with pytest.raises(AmbiguousTaskFrame) as info:  # the Kinova's two finger tips beside its end effector
+        load_robot(_erd("kinova_description/robots/kinova.urdf"))
+    assert "j2s6s200_end_effector" in info.value.candidates and len(info.value.candidates) == 3
+    with pytest.raises(AmbiguousTaskFrame) as info:  # ee_link and tool0 both end the chain
+        load_robot(_erd("ur_description/urdf/ur5_robot.urdf"))
+    assert info.value.candidates == ["ee_link", "tool0"] and "candidates: ee_link, tool0" in str(info.value)
+    assert info.value.key == "task_frame"
+    with pytest.raises(AmbiguousTaskFrame, match=r"end joints panda_finger_joint1, panda_finger_joint2"):
         load_robot(_erd("panda_description/urdf/panda.urdf"))  # fingers unlocked: two chain ends
-    r = load_robot(
-        _erd("panda_description/urdf/panda.urdf"),
-        locked_joints=["panda_finger_joint1", "panda_finger_joint2"],
+    with pytest.raises(AmbiguousTaskFrame) as info:  # fingers locked: fixed links branch off the hand
+        load_robot(
+            _erd("panda_description/urdf/panda.urdf"),
+            locked_joints=["panda_finger_joint1", "panda_finger_joint2"],
+        )
+    assert set(info.value.candidates) == {"panda_leftfinger", "panda_rightfinger", "panda_hand_tcp"}
+    r = load_robot(_erd("ur_description/urdf/ur5_robot.urdf"), task_frame="tool0")
+    assert r.task_frame == "tool0" and r.n == 6
+
+
+def test_joints_keeps_only_the_named_joints_and_locks_the_rest_at_home():
+    full = load_robot("panda")
+    kept = ["panda_joint1", "panda_joint2", "panda_joint4"]
+    r = load_robot("panda", joints=kept)
+    assert r.joint_names == kept and r.n == 3
+    np.testing.assert_allclose(r.home, full.home[[0, 1, 3]])
+    # the locked joints sit at the SRDF home: the same posture gives the same task point
+    np.testing.assert_allclose(r.kinematics(r.home).x, full.kinematics(full.home).x, atol=1e-12)
+    ur5 = load_robot("ur5")  # its home is a vector of the 6 joints: the locked ones stay there
+    ur = load_robot("ur5", joints=["shoulder_pan_joint", "elbow_joint"])
+    np.testing.assert_allclose(ur.kinematics(ur.home).x, ur5.kinematics(ur5.home).x, atol=1e-12)
+    urdf = _erd("ur_description/urdf/ur5_robot.urdf")
+    two = load_robot(urdf, task_frame="tool0", joints=["shoulder_lift_joint", "elbow_joint"])
+    q = np.zeros(6)  # no home given: the others at 0 (inside their limits)
+    q[1:3] = -0.4, 0.7
+    np.testing.assert_allclose(two.kinematics(q[1:3]).x, ur5.kinematics(q).x, atol=1e-12)
+    with pytest.raises(RobotSpecError, match=r"\[joints\] joints \['nope'\] do not exist.*panda_joint7"):
+        load_robot("panda", joints=["nope"])
+    with pytest.raises(RobotSpecError, match=r"both kept .* and locked"):
+        load_robot("panda", joints=["panda_finger_joint1"])
+
+
+def test_limit_overrides_are_applied_and_validated():
+    base = load_robot("panda")
+    r = load_robot("panda", position_limits={"panda_joint1": [-1.0, 1.0]}, velocity_limits=[0.5] * 7)
+    assert (r.q_min[0], r.q_max[0]) == (-1.0, 1.0)
+    np.testing.assert_array_equal(r.q_min[1:], base.q_min[1:])
+    np.testing.assert_array_equal(r.v_max, np.full(7, 0.5))
+    np.testing.assert_array_equal(base.v_max, load_robot("panda").v_max)  # nothing shared changed
+    problem = ControlProblem(r, [], FixedPoint(r.kinematics(r.home).x + [0.3, 0.0, 0.0]))
+    qdot = Controller(problem, "rnn", 1e-3).step(r.home, 0.0)
+    assert np.all(np.abs(qdot) <= 0.5 + 1e-12) and np.abs(qdot).max() > 0.4  # the new limit binds
+    bad = [
+        (dict(velocity_limits=[1.0, 2.0]), "velocity_limits", "expected 7 entries, one per joint"),
+        (dict(velocity_limits={"panda_joint1": 0.0}), "velocity_limits", "positive finite"),
+        (dict(position_limits={"panda_joint1": [1.0, -1.0]}), "position_limits", "lower < upper"),
+        (dict(position_limits=[[0.0, np.nan]] * 7), "position_limits", "entry 0"),
+        (dict(position_limits={"nope": [0.0, 1.0]}), "position_limits", "'nope' is not a joint"),
+        (dict(position_limits=[[-1.0, 1.0, 2.0]] * 7), "position_limits", "[lower, upper]"),
+        (dict(velocity_limits="fast"), "velocity_limits", "a list (one entry per joint) or a table"),
+    ]
+    for kw, key, words in bad:
+        with pytest.raises(RobotSpecError) as info:
+            load_robot("panda", **kw)
+        assert info.value.key == key and words in str(info.value), str(info.value)
+
+
+def test_spec_file_keys_joints_and_limits(tmp_path):
+    spec = tmp_path / "p.toml"
+    spec.write_text(
+        'urdf = { package = "example-robot-data", path = "robots/ur_description/urdf/ur5_robot.urdf" }\n'
+        'task_frame = "tool0"\njoints = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"]\n'
+        "velocity_limits = [1.0, 1.5, 2.0]\n[position_limits]\nelbow_joint = [-2.0, 2.0]\n"
     )
-    assert r.task_frame == "panda_hand_tcp"
+    r = load_robot(spec)
+    assert r.n == 3 and r.v_max.tolist() == [1.0, 1.5, 2.0] and (r.q_min[2], r.q_max[2]) == (-2.0, 2.0)
 
 
 def test_pinocchio_model_and_robot_wrapper():

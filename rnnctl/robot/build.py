@@ -53,13 +53,52 @@ def srdf_state(model: pin.Model, srdf: Path | None, state: str, spec: RobotSpec)
     return states[state]
 
 
+def locked_set(full: pin.Model, spec: RobotSpec, home_full: np.ndarray | None) -> tuple[list[str], list[float]]:
+    """The joints to lock and their positions: ``spec.locked_joints`` at ``locked_positions``
+    (0 by default) and, with ``spec.joints``, every joint not named there, at the spec's home
+    (an SRDF state, or a vector of the whole model's nq coordinates) if it gives one, else at
+    0 moved into its limits (:func:`into_limits`)."""
+    names = list(spec.locked_joints)
+    values = list(spec.locked_positions or (0.0,) * len(names))
+    if spec.joints is None:
+        return names, values
+    valid = _joint_names(full)
+    unknown = [j for j in spec.joints if j not in valid]
+    if unknown:
+        raise RobotSpecError(
+            spec.source,
+            f"joints {unknown} do not exist in the model; valid joints: {', '.join(valid)}",
+            "joints",
+        )
+    base = home_full if home_full is not None else into_limits(full, pin.neutral(full), clip=True)
+    for name in valid:
+        if name in spec.joints or name in names:
+            continue
+        joint = full.joints[full.getJointId(name)]
+        if joint.nq == 1:
+            values.append(float(base[joint.idx_q]))
+        elif joint.nq == 2 and joint.nv == 1:
+            values.append(math.atan2(base[joint.idx_q + 1], base[joint.idx_q]))
+        else:
+            raise RobotSpecError(
+                spec.source, f"joint {name!r} has {joint.nq} coordinates; cannot lock it (keep it in joints)", "joints"
+            )
+        names.append(name)
+    return names, values
+
+
 def lock_joints(
     model: pin.Model,
     geometries: list[pin.GeometryModel | None],
     spec: RobotSpec,
+    names: list[str] | None = None,
+    values: list[float] | None = None,
 ) -> tuple[pin.Model, list[pin.GeometryModel | None]]:
-    """Fix the joints ``spec.locked_joints`` at ``spec.locked_positions`` (0 by default)."""
-    names = spec.locked_joints
+    """Fix the joints ``names`` at ``values`` (default: ``spec.locked_joints`` at
+    ``spec.locked_positions``, 0 each)."""
+    if names is None:
+        names = list(spec.locked_joints)
+        values = list(spec.locked_positions or (0.0,) * len(names))
     if not names:
         return model, geometries
     valid = _joint_names(model)
@@ -70,7 +109,6 @@ def lock_joints(
                 f"joint {name!r} does not exist in the model; valid joints: {', '.join(valid)}",
                 "locked_joints",
             )
-    values = spec.locked_positions or (0.0,) * len(names)
     q = pin.neutral(model)
     for name, value in zip(names, values, strict=True):
         joint = model.joints[model.getJointId(name)]
@@ -89,6 +127,41 @@ def lock_joints(
     reduced, out = pin.buildReducedModel(model, present, ids, q)
     it = iter(out)
     return reduced, [None if g is None else next(it) for g in geometries]
+
+
+def override_limits(model: pin.Model, spec: RobotSpec, full: pin.Model) -> pin.Model:
+    """``model`` (a copy, if anything changes) with the spec's position and velocity limits.
+
+    Entries are by joint name or, for a list, one per joint of ``model`` in order.
+    """
+    if spec.position_limits is None and spec.velocity_limits is None:
+        return model
+    model = pin.Model(model) if model is full else model  # never change a caller's model
+    names = _joint_names(model)
+    for key, entries in (("position_limits", spec.position_limits), ("velocity_limits", spec.velocity_limits)):
+        if entries is None:
+            continue
+        if entries[0][0] is None and len(entries) != len(names):
+            raise RobotSpecError(
+                spec.source,
+                f"expected {len(names)} entries, one per joint ({', '.join(names)}), got {len(entries)}",
+                key,
+            )
+        for k, entry in enumerate(entries):
+            name = names[k] if entry[0] is None else entry[0]
+            if name not in names:
+                raise RobotSpecError(
+                    spec.source, f"joint {name!r} is not a joint of the model; its joints: {', '.join(names)}", key
+                )
+            joint = model.joints[model.getJointId(name)]
+            if key == "velocity_limits":
+                model.velocityLimit[joint.idx_v] = entry[1]
+            elif joint.nq != 1:
+                raise RobotSpecError(spec.source, f"joint {name!r} is continuous: it has no position limits", key)
+            else:
+                model.lowerPositionLimit[joint.idx_q] = entry[1]
+                model.upperPositionLimit[joint.idx_q] = entry[2]
+    return model
 
 
 def reduce_configuration(full: pin.Model, reduced: pin.Model, q_full: np.ndarray) -> np.ndarray:
@@ -122,26 +195,58 @@ def into_limits(model: pin.Model, q: np.ndarray, clip: bool) -> np.ndarray:
     return q
 
 
+def _leaf_bodies(model: pin.Model, joint: int) -> list[str]:
+    """The body frames of ``joint`` that no other of its body frames hangs from (through fixed
+    joints): the ends of the links the joint carries."""
+    frames = model.frames
+    bodies = [i for i, f in enumerate(frames) if f.parentJoint == joint and f.type == pin.FrameType.BODY]
+    inner = set()
+    for i in bodies:
+        p = frames[i].parentFrame
+        while p != i and frames[p].parentJoint == joint and p not in inner:
+            if frames[p].type == pin.FrameType.BODY:
+                inner.add(p)
+            if frames[p].parentFrame == p:
+                break
+            i, p = p, frames[p].parentFrame
+    return [frames[i].name for i in bodies if i not in inner]
+
+
 def default_task_frame(model: pin.Model, source: str) -> str:
-    """The last body frame of a serial chain; a branching model must name its task frame."""
+    """The end link of a serial chain. A model that ends in several links (joints branching,
+    or fixed links branching off the last joint: a hand's fingers, UR's ``ee_link`` beside
+    ``tool0``) has no default: :class:`AmbiguousTaskFrame` lists the candidates."""
     children = np.bincount(np.array(model.parents[1:], dtype=int), minlength=model.njoints)
-    if np.any(children > 1):
-        leaves = [model.names[j] for j in range(1, model.njoints) if children[j] == 0]
-        raise RobotSpecError(
-            source, f"the model branches (end joints {', '.join(leaves)}): name the task frame", "task_frame"
-        )
-    last = model.njoints - 1
-    bodies = [f.name for f in model.frames if f.parentJoint == last and f.type == pin.FrameType.BODY]
+    ends = [j for j in range(1, model.njoints) if children[j] == 0] or [0]
     names = [f.name for f in model.frames]
-    unique = [b for b in bodies if names.count(b) == 1]
-    if not unique:
+    candidates = [b for j in ends for b in _leaf_bodies(model, j) if names.count(b) == 1]
+    if len(candidates) == 1 and len(ends) == 1:
+        return candidates[0]
+    if not candidates:
         raise RobotSpecError(
-            source, f"joint {model.names[last]!r} has no uniquely named body frame", "task_frame"
+            source, f"joint {model.names[ends[-1]]!r} has no uniquely named body frame", "task_frame"
         )
-    return unique[-1]
+    raise AmbiguousTaskFrame(source, candidates, [model.names[j] for j in ends])
 
 
-def _points(spec: RobotSpec, model: pin.Model, collision: pin.GeometryModel | None, cacheable: bool):
+class AmbiguousTaskFrame(RobotSpecError):
+    """No task frame given and the model ends in several links.
+
+    Attributes:
+        candidates: The end links' body frames, any of which could be the task frame.
+    """
+
+    def __init__(self, source: str, candidates: list[str], end_joints: list[str]):
+        self.candidates = list(candidates)
+        super().__init__(
+            source,
+            f"the model ends in {len(candidates)} links (end joints {', '.join(end_joints)}): name the task "
+            f"frame (task_frame=...); candidates: {', '.join(candidates)}",
+            "task_frame",
+        )
+
+
+def _points(spec: RobotSpec, model: pin.Model, collision: pin.GeometryModel | None, cacheable: bool, locks=()):
     if spec.critical_points is not None:
         return list(spec.critical_points)
     if collision is None:
@@ -150,7 +255,7 @@ def _points(spec: RobotSpec, model: pin.Model, collision: pin.GeometryModel | No
             "no critical points given and the model has no collision geometry to generate them from",
             "critical_points",
         )
-    key = (str(spec.urdf), spec.locked_joints, spec.locked_positions, spec.point_spacing, spec.max_radius)
+    key = (str(spec.urdf), locks, spec.point_spacing, spec.max_radius)
     if cacheable and key in _POINTS_CACHE:
         return list(_POINTS_CACHE[key])
     points = generated_points(model, collision, spec.point_spacing, spec.max_radius)
@@ -178,7 +283,11 @@ def build_robot(
         collision = collision_from_urdf(model, spec.urdf)
     full = model
     home_full = srdf_state(full, spec.srdf, spec.home, spec) if isinstance(spec.home, str) else None
-    model, (collision, visual) = lock_joints(full, [collision, visual], spec)
+    if spec.joints is not None and isinstance(spec.home, tuple) and len(spec.home) == full.nq:
+        home_full = np.array(spec.home)  # a home of the whole model: the locked joints stay there
+    locked, positions = locked_set(full, spec, home_full)
+    model, (collision, visual) = lock_joints(full, [collision, visual], spec, locked, positions)
+    model = override_limits(model, spec, full)
     if home_full is not None:
         home = into_limits(model, reduce_configuration(full, model, home_full), clip=False)
     elif spec.home is not None:
@@ -187,7 +296,8 @@ def build_robot(
         home = into_limits(model, pin.neutral(model), clip=True)
     task_frame = spec.task_frame or default_task_frame(model, spec.source)
     frame_id(model, task_frame, f"{spec.source}: [task_frame]")
-    points = _points(spec, model, collision, from_urdf) + list(spec.extra_points)
+    locks = (tuple(locked), tuple(positions))
+    points = _points(spec, model, collision, from_urdf, locks) + list(spec.extra_points)
     for p in points:
         frame_id(model, p.frame, f"{spec.source}: critical point {p.name!r}")
     try:

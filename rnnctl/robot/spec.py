@@ -73,6 +73,14 @@ class RobotSpec:
         max_radius: Radius above which a generated sphere is split [m].
         home: Default configuration: joint angles (n) or coordinates (nq), an SRDF
             ``group_state`` name, or ``None`` (the zero configuration, moved into the limits).
+        joints: The joints kept (``None``: all); every other joint is locked, at its
+            ``locked_positions`` entry if it is in ``locked_joints``, else at ``home`` (an
+            SRDF state, or nq coordinates of the whole model) if given, else at 0 moved into
+            its limits.
+        position_limits: Overrides of the joints' position limits [rad or m]: entries
+            (joint name or ``None`` for "the i-th joint", lower, upper); ``None``: the URDF's.
+        velocity_limits: Overrides of the joints' velocity limits [rad/s or m/s]: entries
+            (joint name or ``None``, limit).
     """
 
     name: str
@@ -90,6 +98,46 @@ class RobotSpec:
     point_spacing: float = DEFAULT_SPACING
     max_radius: float = DEFAULT_MAX_RADIUS
     home: tuple[float, ...] | str | None = None
+    joints: tuple[str, ...] | None = None
+    position_limits: tuple[tuple[str | None, float, float], ...] | None = None
+    velocity_limits: tuple[tuple[str | None, float], ...] | None = None
+
+
+def _finite(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and bool(np.isfinite(x))
+
+
+def _limits(r: TableReader, key: str, pair: bool):
+    """``position_limits`` (pair: [lower, upper] each) or ``velocity_limits`` (a positive
+    number each), as a list (one entry per joint, in order) or a table {joint = entry}."""
+    value = r.raw(key, None)
+    if value is None:
+        return None
+    unit = "[rad or m]" if pair else "[rad/s or m/s]"
+    want = f"[lower, upper] with lower < upper, finite {unit}" if pair else f"a positive finite number {unit}"
+    if isinstance(value, Mapping):
+        items = [(str(k), v) for k, v in value.items()]
+    elif isinstance(value, (list, tuple)):
+        items = [(None, v) for v in value]
+    else:
+        raise r.error(key, f"expected a list (one entry per joint) or a table {{joint = entry}}, got {value!r}")
+    if not items:
+        raise r.error(key, "expected at least one entry, got none")
+    out = []
+    for name, v in items:
+        where = f"joint {name!r}" if name is not None else f"entry {len(out)}"
+        if isinstance(v, np.ndarray):
+            v = v.tolist()
+        if pair:
+            ok = isinstance(v, (list, tuple)) and len(v) == 2 and all(_finite(x) for x in v) and v[0] < v[1]
+            if not ok:
+                raise r.error(key, f"{where}: expected {want}, got {v!r}")
+            out.append((name, float(v[0]), float(v[1])))
+        else:
+            if not (_finite(v) and v > 0):
+                raise r.error(key, f"{where}: expected {want}, got {v!r}")
+            out.append((name, float(v)))
+    return tuple(out)
 
 
 def _file(r: TableReader, key: str, base: Path | None, default: Any = None) -> Path | None:
@@ -178,7 +226,16 @@ def parse_spec(
         point_spacing=r.number("point_spacing", DEFAULT_SPACING, "m", positive=True),
         max_radius=r.number("max_radius", DEFAULT_MAX_RADIUS, "m", positive=True),
         home=_home(r),
+        joints=None if not r.has("joints") else tuple(r.strings("joints", None)),
+        position_limits=_limits(r, "position_limits", True),
+        velocity_limits=_limits(r, "velocity_limits", False),
     )
+    if spec.joints is not None:
+        if not spec.joints or len(set(spec.joints)) != len(spec.joints):
+            raise r.error("joints", f"expected distinct joint names (at least one), got {list(spec.joints)}")
+        kept = set(spec.joints) & set(spec.locked_joints)
+        if kept:
+            raise r.error("joints", f"joints {sorted(kept)} are both kept (joints) and locked (locked_joints)")
     r.finish()
     return spec
 
@@ -200,6 +257,10 @@ def as_table_values(overrides: Mapping[str, Any]) -> dict[str, Any]:
             ]
         if isinstance(value, tuple):
             value = list(value)
+        if isinstance(value, Mapping) and key in ("position_limits", "velocity_limits"):
+            value = {k: v.tolist() if isinstance(v, np.ndarray) else v for k, v in value.items()}
+        if isinstance(value, list) and key in ("position_limits", "velocity_limits"):
+            value = [v.tolist() if isinstance(v, np.ndarray) else v for v in value]
         if isinstance(value, Path):
             value = str(value)
         out[key] = value
