@@ -11,8 +11,11 @@ $(BIN)/python:
 	$(BIN)/python -m pip install -q --upgrade pip
 
 # A non-editable install: tests and demo run the package as users get it.
+# Then compile numba's kernels once into the installed package's cache (rnnctl.warmup), so
+# that a user's first tick loads them instead of compiling for seconds.
 install: $(BIN)/python
-	$(BIN)/python -m pip install -q '.[test,extra-solvers,sweep]'
+	$(BIN)/python -m pip install -q '.[test,extra-solvers,sweep,live]'
+	$(BIN)/python -m rnnctl.warmup
 
 demo: install
 	$(BIN)/python -m rnnctl.demo --out out --no-avoidance-too

@@ -8,6 +8,7 @@ problem.
 
 from rnnctl.batched import BatchedController
 from rnnctl.controller import Controller, TickInfo
+from rnnctl.live import Clock, warm_up
 from rnnctl.exceptions import (
     EmptyPointCloud,
     InvalidClassK,
@@ -23,6 +24,7 @@ from rnnctl.exceptions import (
     RunTooLarge,
     ScenarioError,
     SolverError,
+    StampError,
     ToolNotFound,
     UnknownScenario,
 )
@@ -53,6 +55,7 @@ __all__ = [
     "Capsule",
     "Circle",
     "ClassK",
+    "Clock",
     "Controller",
     "ControlParameters",
     "ControlProblem",
@@ -89,9 +92,11 @@ __all__ = [
     "ScenarioError",
     "simulate",
     "SolverError",
+    "StampError",
     "SolverSpec",
     "Sphere",
     "TickInfo",
     "ToolNotFound",
     "UnknownScenario",
+    "warm_up",
 ]

@@ -45,14 +45,18 @@ class TickInfo:
         clip: Largest change the clip made [rad/s].
         iterations: The solver's iterations (RNN: implicit steps).
         solve_time: Wall time of kinematics + assembly + solve [s].
+        deadline_misses: Steps, since the controller was made or reset, whose t came more
+            than 1.5 control periods after the previous step's: the loop overran its period
+            (a live loop on the wall clock; a loop on nominal times k·Δt never misses).
     """
 
-    __slots__ = ("stopped", "clipped", "clip", "solve_time", "_iterations", "_infeasible", "_params", "_tol")
+    __slots__ = ("stopped", "clipped", "clip", "solve_time", "deadline_misses", "_iterations", "_infeasible",
+                 "_params", "_tol")  # fmt: skip
 
     def __init__(self, params: np.ndarray | None = None, tolerance: float = 0.0):
         self.stopped = self.clipped = self._infeasible = False
         self.clip = self.solve_time = 0.0
-        self._iterations = 0
+        self._iterations = self.deadline_misses = 0
         # The RNN's tick writes its steps and |Jθ̇ − b|∞ into the assembly's params: read on use.
         self._params, self._tol = params, tolerance
 
@@ -75,7 +79,8 @@ class TickInfo:
     def __repr__(self) -> str:
         return (
             f"TickInfo(infeasible={self.infeasible}, stopped={self.stopped}, clipped={self.clipped}, "
-            f"clip={self.clip}, iterations={self.iterations}, solve_time={self.solve_time})"
+            f"clip={self.clip}, iterations={self.iterations}, solve_time={self.solve_time}, "
+            f"deadline_misses={self.deadline_misses})"
         )
 
 
@@ -142,6 +147,7 @@ class Controller:
         self._solution: qpsolvers.Solution | None = None
         self._nq = self.robot.nq
         self._t_last = -np.inf
+        self._late = 1.5 * self.control_dt  # a step later than this after the previous one missed its deadline
         self._model, self._data = self.robot.model, self.robot.data
         # Where the views of Pinocchio's data are zero-copy, the binding call is all it takes.
         self._cjj = pin.computeJointJacobians if self.robot.views.zero_copy else _compute(self.robot)
@@ -153,6 +159,7 @@ class Controller:
         if self._rnn is not None:
             self._rnn = RNNTick(self.assembly, self.solver)
         self._t_last = -np.inf
+        self.info.deadline_misses = 0
         self._fast = self._fast_path()
 
     def step(self, q: np.ndarray, t: float) -> np.ndarray:
@@ -182,6 +189,8 @@ class Controller:
             q = np.ascontiguousarray(self.robot.check_configuration(q), dtype=float)
         if not (type(t) is float and math.isfinite(t) and t >= self._t_last):
             t = self._time(t)
+        if t - self._t_last > self._late and self._t_last > -np.inf:
+            self.info.deadline_misses += 1
         self._t_last = t
         start = time.perf_counter()
         info, command, asm = self.info, self.command, self.assembly
@@ -229,7 +238,7 @@ class Controller:
         asm, rnn, problem, info = self.assembly, self._rnn, self.problem, self.info
         cjj, model, data, V = pin.computeJointJacobians, self._model, self._data, self.robot.views
         J, oMi, ib, fb, prims, lam, out = V.J, V.oMi, asm.ib, asm.fb, problem.prims, rnn.lam, rnn.out
-        params, nq = asm.params, (self._nq,)
+        params, nq, late, inf = asm.params, (self._nq,), self._late, np.inf
         clock, isfinite, f64 = time.perf_counter, math.isfinite, np.float64
         controller = self
 
@@ -245,6 +254,8 @@ class Controller:
             status = rnn_tick(q, t, J, oMi, ib, fb, problem.target_packed, prims, lam, out)
             if status != OK:
                 check_status(status, q, t)
+            if t - controller._t_last > late and controller._t_last > -inf:
+                info.deadline_misses += 1
             controller._t_last = t
             change = params[P_CLIP]  # from the compiled update: 0 inside the box, −1 not finite
             if change == 0.0:

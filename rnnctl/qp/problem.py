@@ -320,7 +320,7 @@ class ControlProblem:
             if live.seen[row] and t < self._last[row, 6]:
                 raise StampError(
                     f"update_obstacles(t={t!r}): older than obstacle {i}'s previous update "
-                    f"(t = {self._last[row, 6]!r} s); stamps must not go back in time"
+                    f"(t = {float(self._last[row, 6])!r} s); stamps must not go back in time"
                 )
         if live.t_tick is not None:
             period = live.t_tick - live.t_tick_prev if live.t_tick_prev is not None else 0.0
@@ -384,8 +384,8 @@ class ControlProblem:
             live.unchecked = False
             rows = live.seen & ~self._pending
             if rows.any():
-                ahead = int(np.argmax(np.where(rows, self.prims[:, 7], -np.inf)))
-                self._refuse_ahead(float(self.prims[ahead, 7]), t, "first tick")
+                ahead = int(np.argmax(np.where(rows, self._last[:, 6], -np.inf)))
+                self._refuse_ahead(float(self._last[ahead, 6]), t, "first tick")
         live.t_tick_prev, live.t_tick = live.t_tick, t
         if t > live.due:
             live.due = hold_at_horizon(self.prims, live.moving, self._estimable, t, live.horizon, self.space_dim)
