@@ -4,16 +4,14 @@ The iiwa 14 (9 critical points) tracks iiwa-cylinder's circle next to a cloud of
 (K = 8 nearest per critical point, influence 0.3 m: 72 rows whatever N). Measured, after
 a warm-up, with ``perf_counter_ns``:
 
-- ``CloudGrid``: sorting the points into the grid (once per update);
-- ``nearest_k``: the compiled selection alone (per tick), and the same with a grid of one
-  cell (every point scanned, what the grid saves);
+- ``CloudGrid``: checking, copying and indexing the points (once per update, O(N));
+- ``nearest_k``: the compiled selection alone (per tick);
 - ``assembly``: the whole assembly of QP (11) per tick (Pinocchio + the EXTERNAL fill +
   the compiled assembly: ``robot.compute`` + :meth:`Assembly.fill`);
 - ``Controller.step``: the full RNN tick (assembly + network, 72 obstacle rows);
-- ``update_obstacles``: handing a fresh cloud over (its checks; the grid is built at the
-  next tick);
+- ``update_obstacles``: handing a fresh cloud over (its checks and its index);
 - ``update + assembly``: a fresh cloud handed to ``update_obstacles`` every tick (a
-  sensor at the control rate: checks + grid + selection) and the assembly;
+  sensor at the control rate: checks + index + selection) and the assembly;
 - the assembly with one sphere, one box, or the same box as a convex mesh (coal, one
   distance per critical point per tick) instead of the cloud, for comparison.
 
@@ -60,14 +58,10 @@ def _one_size(robot, sc, n: int, rng) -> None:
     print(f"\nN = {n:,} points ({int(near.any(axis=0).sum()):,} within influence of a critical point), "
           f"rows = {problem.n_rows}")  # fmt: skip
     out, best = np.zeros((robot.a, 8, 10)), np.zeros((robot.a, 8), dtype=np.int64)
-    vel = np.zeros_like(points)
     print("  CloudGrid (per update)  ", _stats(_time(lambda k: CloudGrid(points))))
-    grid = CloudGrid(points).args()
-    select = lambda k: nearest_k(points, vel, 0.0, A, radii, 0.3, out, best, *grid)  # noqa: E731
+    index = CloudGrid(points).index
+    select = lambda k: nearest_k(index, 0.0, A, radii, 0.3, out, best)  # noqa: E731
     print("  nearest_k (per tick)    ", _stats(_time(select)))
-    one_cell = (points.min(axis=0), 1e3, np.ones(3, dtype=np.int64), np.array([0, n]), np.arange(n))
-    scan = lambda k: nearest_k(points, vel, 0.0, A, radii, 0.3, out, best, *one_cell)  # noqa: E731
-    print("  nearest_k, 1 cell (scan)", _stats(_time(scan)))
     ctl = Controller(problem, "rnn", dt)
     asm = ctl.assembly
 
