@@ -28,6 +28,7 @@ class _LiveState:
         unchecked: Stamps were given before any tick: checked at the next one.
         watch: Some row is measured: every tick passes through ``prepare``.
         t_tick, t_tick_prev: The latest two ticks seen by ``prepare`` [s].
+        wall_tick: ``time.perf_counter()`` at the latest tick [s].
     """
 
     def __init__(self, rows: int, horizon: float):
@@ -42,6 +43,7 @@ class _LiveState:
         self.watch = False
         self.t_tick: float | None = None
         self.t_tick_prev: float | None = None
+        self.wall_tick = 0.0
 
 
 @njit(cache=True)

@@ -18,6 +18,7 @@ The QP itself is assembled by :mod:`rnnctl.qp.assembly` (compiled, one implement
 
 from __future__ import annotations
 
+import time
 import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -234,8 +235,9 @@ class ControlProblem:
                 more than :attr:`stamp_horizon` ahead of the next tick.
 
         Nothing is changed when it raises. A stamp ahead of the next tick is checked here
-        against the latest tick, and again at the next tick (the first update may come
-        before any tick).
+        against the latest tick (plus a period, or the wall time elapsed since it if longer:
+        a loop may be preempted between them), and again, exactly, at the next tick (the
+        first update may come before any tick): there ``Controller.step`` raises it.
         """
         if t is not None:
             if not (_number(t) and np.isfinite(t)):
@@ -322,9 +324,11 @@ class ControlProblem:
                     f"update_obstacles(t={t!r}): older than obstacle {i}'s previous update "
                     f"(t = {float(self._last[row, 6])!r} s); stamps must not go back in time"
                 )
-        if live.t_tick is not None:
+        if live.t_tick is not None:  # the next tick is at least a period after the latest,
+            # and no earlier than the wall time elapsed since (a loop preempted between them)
             period = live.t_tick - live.t_tick_prev if live.t_tick_prev is not None else 0.0
-            self._refuse_ahead(t, live.t_tick + period, "next tick")
+            elapsed = max(time.perf_counter() - live.wall_tick, 0.0)
+            self._refuse_ahead(t, live.t_tick + max(period, elapsed), "next tick")
 
     def _refuse_ahead(self, t: float, tick: float, which: str) -> None:
         horizon = self._live_state().horizon
@@ -386,7 +390,7 @@ class ControlProblem:
             if rows.any():
                 ahead = int(np.argmax(np.where(rows, self._last[:, 6], -np.inf)))
                 self._refuse_ahead(float(self._last[ahead, 6]), t, "first tick")
-        live.t_tick_prev, live.t_tick = live.t_tick, t
+        live.t_tick_prev, live.t_tick, live.wall_tick = live.t_tick, t, time.perf_counter()
         if t > live.due:
             live.due = hold_at_horizon(self.prims, live.moving, self._estimable, t, live.horizon, self.space_dim)
 
