@@ -29,7 +29,7 @@ import time
 import numpy as np
 from loop_rate_limiters import RateLimiter
 
-from rnnctl import Circle, Clock, ControlParameters, ControlProblem, Controller, load_robot, warm_up
+from rnnctl import Circle, Clock, Controller, ControlParameters, ControlProblem, load_robot, warm_up
 from rnnctl.obstacles import PointCloud, Sphere
 
 RATE = 1000.0  # [Hz] control
@@ -66,7 +66,7 @@ def run(duration: float = 10.0, seed: int = 0) -> dict:
 
     clock = Clock()  # t = 0 now, on time.monotonic()
     rate = RateLimiter(RATE, name="live loop", warn=False)
-    q, t_prev = Q0.copy(), None
+    q, t_prev, qdot = Q0.copy(), None, np.zeros(7)
     next_cloud, stops = 0.0, 0
     tick_us, first_us, worst_sphere, worst_table = [], None, np.inf, np.inf
     while True:

@@ -18,7 +18,7 @@ import numpy as np
 
 def main() -> int:
     start = time.perf_counter()
-    from rnnctl import Circle, ControlProblem, Controller, PointCloud, Sphere, load_robot, warm_up
+    from rnnctl import Circle, Controller, ControlProblem, PointCloud, Sphere, load_robot, warm_up
 
     robot = load_robot("panda")
     rng = np.random.default_rng(0)

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rnnctl import Circle, Clock, ControlParameters, ControlProblem, Controller, load_robot
+from rnnctl import Circle, Clock, Controller, ControlParameters, ControlProblem, load_robot
 from rnnctl.exceptions import InvalidInput, InvalidObstacle, StampError
 from rnnctl.obstacles import Box, Capsule, ConvexMesh, Cylinder, PointCloud, PointSet, Sphere
 

@@ -10,8 +10,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from rnnctl.cli import main
 from rnnctl import Controller, ControlProblem, FixedPoint
+from rnnctl.cli import main
 from rnnctl.exceptions import InvalidFrame, RobotModelError
 from rnnctl.robot.build import AmbiguousTaskFrame
 from rnnctl.robot.catalog import ARMS, installed_arms

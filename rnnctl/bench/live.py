@@ -44,7 +44,7 @@ def table(rng: np.random.Generator, noise: float) -> np.ndarray:
 
 def live_row(noise: float, every_tick: bool, ticks: int = 10_000, seed: int = 0) -> dict:
     """One configuration: 1 kHz, a sphere every tick, the cloud every tick or at 30 Hz."""
-    from rnnctl import Circle, ControlParameters, ControlProblem, Controller, load_robot, warm_up
+    from rnnctl import Circle, Controller, ControlParameters, ControlProblem, load_robot, warm_up
     from rnnctl.obstacles import PointCloud, Sphere
 
     rng = np.random.default_rng(seed)
