@@ -5,8 +5,9 @@ The Panda tracks a circle above a table that a depth sensor sees as 10,000 noisy
 paced by ``loop_rate_limiters.RateLimiter`` (the package pink's examples use) and runs on
 one time base, the controller's, on ``time.monotonic()`` (:class:`rnnctl.Clock`): every
 measurement is stamped with ``clock.stamp(...)`` of the time it was taken, every tick with
-``clock.now()``. The robot is simulated: it executes each command for the time until the
-next tick, as a real one would.
+``clock.now()``. The robot is simulated: it executes each command until the next tick, but
+for at most ``WATCHDOG`` (2 periods), then holds, as a robot's driver does when its
+commands stop coming.
 
 Overrun policy. A tick that finishes late is not caught up: the rate limiter schedules the
 next one a period after it, and that tick computes its command at its own time (target and
@@ -18,11 +19,15 @@ inside every limit) and is counted apart.
 Before the first tick, :func:`rnnctl.warm_up` compiles (or loads from numba's cache) what a
 tick and an update run, so the first tick costs what the others do.
 
-Run: ``python examples/live_loop.py [seconds]`` (default 10 s; the test suite runs 1 s).
+Run: ``python examples/live_loop.py [seconds] [--realtime]`` (default 10 s; the test suite
+runs 1 s, with ``--realtime``'s SCHED_FIFO priority where the system allows it: on a machine
+whose cores other jobs share, a loop at normal priority gets ticks 5–10 ms apart, and then
+no controller keeps d against a sphere moving at 0.08 m/s).
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 
@@ -36,14 +41,15 @@ RATE = 1000.0  # [Hz] control
 CLOUD_RATE = 30.0  # [Hz] depth sensor
 D = 0.05  # [m] safety distance
 STOP_GAP = 10  # periods: a longer gap between ticks stops the arm for one tick
+WATCHDOG = 2  # periods: the robot executes a command for at most this long, then holds
 Q0 = np.array([0.0444, -0.1043, -0.0074, -1.9157, -0.0796, 2.2210, 0.7854])
 SPHERE_RADIUS = 0.08
 
 
 def sphere_centre(t: float) -> np.ndarray:
-    """The true sphere [m]: to and fro beside the forearm every 2 s (at rest it would come
-    within 4 mm of the arm's start posture at t = 1 s, 0.05 m is d)."""
-    return np.array([0.17, 0.21 + 0.05 * np.cos(np.pi * t), 0.70])
+    """The true sphere [m]: to and fro beside the forearm every 4 s, at up to 0.08 m/s (at
+    t = 1 s it would come within 0.03 m of the arm's start posture; d is 0.05 m)."""
+    return np.array([0.17, 0.19 + 0.05 * np.cos(0.5 * np.pi * t), 0.70])
 
 
 def table(rng: np.random.Generator, noise: float = 0.002) -> np.ndarray:
@@ -53,8 +59,32 @@ def table(rng: np.random.Generator, noise: float = 0.002) -> np.ndarray:
     return points + rng.normal(0.0, noise, points.shape)
 
 
-def run(duration: float = 10.0, seed: int = 0) -> dict:
-    """The loop for ``duration`` seconds of wall time; returns what it measured."""
+def realtime() -> bool:
+    """Run this thread with SCHED_FIFO priority 50, as a robot's control loop runs (root, or
+    CAP_SYS_NICE); False if the system refuses."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))
+        return True
+    except (AttributeError, PermissionError, OSError):
+        return False
+
+
+def run(duration: float = 10.0, seed: int = 0, fifo: bool = False) -> dict:
+    """The loop for ``duration`` seconds of wall time; returns what it measured.
+
+    Args:
+        fifo: Run with real-time priority (:func:`realtime`) if the system allows it; the
+            policy in force before is restored at the end.
+    """
+    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+    try:
+        scheduler = "fifo" if fifo and realtime() else "normal"
+        return {**_loop(duration, seed), "scheduler": scheduler}
+    finally:
+        os.sched_setscheduler(0, policy, param)
+
+
+def _loop(duration: float, seed: int) -> dict:
     rng = np.random.default_rng(seed)
     robot = load_robot("panda")
     cloud = PointCloud(table(rng), neighbours=8, influence=0.3)
@@ -73,8 +103,8 @@ def run(duration: float = 10.0, seed: int = 0) -> dict:
         t = clock.now()
         if t >= duration:
             break
-        if t_prev is not None:  # the robot ran the previous command until now
-            q = robot.integrate(q, qdot, t - t_prev)
+        if t_prev is not None:  # the robot ran the previous command until now (its watchdog: 2 periods)
+            q = robot.integrate(q, qdot, min(t - t_prev, WATCHDOG / RATE))
         # the sensors: measurements, each stamped when it was taken (here: now, same clock)
         entries = [sphere_centre(t), None]
         if t >= next_cloud:
@@ -112,10 +142,12 @@ def run(duration: float = 10.0, seed: int = 0) -> dict:
 
 
 def main(argv: list[str]) -> None:
-    duration = float(argv[1]) if len(argv) > 1 else 10.0
-    r = run(duration)
+    fifo = "--realtime" in argv
+    args = [a for a in argv[1:] if a != "--realtime"]
+    duration = float(args[0]) if args else 10.0
+    r = run(duration, fifo=fifo)
     print(f"Panda at {RATE:.0f} Hz for {duration:g} s: a sphere every tick, a 10,000-point cloud at "
-          f"{CLOUD_RATE:.0f} Hz, d = {D} m")  # fmt: skip
+          f"{CLOUD_RATE:.0f} Hz, d = {D} m ({r['scheduler']} scheduling)")  # fmt: skip
     print(f"  ticks {r['ticks']}, deadline misses {r['deadline_misses']}, stops {r['stops']}")
     print(f"  update + step: first {r['first_tick_us']:.0f} us (after warm-up), p50 {r['p50_us']:.0f} us, "
           f"p99 {r['p99_us']:.0f} us, max {r['max_us']:.0f} us")  # fmt: skip

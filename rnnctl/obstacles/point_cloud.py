@@ -90,11 +90,12 @@ def _cell_size(lo, hi, count):
 
 
 @njit(cache=True)
-def ingest(src, dst):
-    """Copy the points ``src`` (N, 3), any layout, into ``dst`` (N, 3) and bound them.
+def ingest(src, dst, lohi):
+    """Copy the points ``src`` (N, 3), any layout, into ``dst`` (N, 3) and bound them: their
+    lower and upper corners into ``lohi`` (2, 3).
 
     Returns:
-        (first row holding a NaN or an inf, or −1; lower corner (3,); upper corner (3,)).
+        The first row holding a NaN or an inf, or −1.
     """
     lx = ly = lz = np.inf
     hx = hy = hz = -np.inf
@@ -109,13 +110,13 @@ def ingest(src, dst):
         hx = x if x > hx else hx
         hy = y if y > hy else hy
         hz = z if z > hz else hz
-    lo, hi = np.array([lx, ly, lz]), np.array([hx, hy, hz])
+    lohi[0, 0], lohi[0, 1], lohi[0, 2], lohi[1, 0], lohi[1, 1], lohi[1, 2] = lx, ly, lz, hx, hy, hz
     if s == 0.0:
-        return -1, lo, hi
+        return -1
     for j in range(src.shape[0]):
         if not (np.isfinite(src[j, 0]) and np.isfinite(src[j, 1]) and np.isfinite(src[j, 2])):
-            return j, lo, hi
-    return -1, lo, hi
+            return j
+    return -1
 
 
 @njit(cache=True)
@@ -184,8 +185,42 @@ def _bucket(pts, src_i, b, e, lo, cell, dims, slot0, slots, dst_i, cellof, fill)
             dst_i[k] = src_i[dst_i[k]]
 
 
+def capacity(n: int) -> tuple[int, int, int]:
+    """Sizes of an index of n points: (grids, slots, cells of one grid) at most."""
+    nodes = 1 + DEPTH * (n // (LEAF_MAX + 1) + 1)
+    cells = int(4.0 * n / PER_CELL + 8.0) + 1
+    return nodes, (DEPTH + 1) * cells + 8 * nodes + 8, cells
+
+
+class IndexBuffers:
+    """The arrays of one index of up to ``n`` points (:func:`build_into` fills them), kept
+    by a cloud between updates: a fresh cloud allocates nothing."""
+
+    def __init__(self, n: int):
+        nodes, slots, cells = capacity(n)
+        self.n = n
+        self.pts, self.lohi = np.empty((n, 3)), np.empty((2, 3))
+        self.idx, self.cellof = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+        self.fill = np.empty(cells, dtype=np.int64)
+        self.slots = np.empty((slots, 3), dtype=np.int64)
+        self.node_f, self.node_i = np.empty((nodes, 7)), np.empty((nodes, 4), dtype=np.int64)
+
+    def build(self, vel: np.ndarray) -> tuple:
+        """The index of ``self.pts`` (bounded in ``self.lohi``) for :func:`nearest_k`."""
+        nodes, used, vmax, slack = build_into(self.pts, vel, self.lohi, self.idx, self.cellof, self.fill,
+                                              self.slots, self.node_f, self.node_i)  # fmt: skip
+        return self.pts, vel, self.idx, self.node_f[:nodes], self.node_i[:nodes], self.slots[:used], vmax, slack
+
+
+def build_index(pts: np.ndarray, vel: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple:
+    """The search index of a cloud (:func:`build_into` on arrays of its own)."""
+    buf = IndexBuffers(pts.shape[0])
+    buf.pts[:], buf.lohi[0], buf.lohi[1] = pts, lo, hi
+    return buf.build(vel)
+
+
 @njit(cache=True)
-def build_index(pts, vel, lo, hi):
+def build_into(pts, vel, lohi, idx, cellof, fill, slots, node_f, node_i):
     """The search index of a cloud: a uniform grid over its bounding box, cells of more than
     :data:`LEAF_MAX` points refined by grids over their own points (:data:`DEPTH` levels), a
     cell of identical points (position and velocity) marked :data:`SAME`. O(N) per level: a
@@ -194,14 +229,18 @@ def build_index(pts, vel, lo, hi):
     Args:
         pts: Points at their stamp, shape (N, 3) [m], N >= 1, finite, C-contiguous.
         vel: Their velocities, shape (N, 3) [m/s], or (0, 3): all zero.
-        lo, hi: The points' bounding box (3,) [m] (:func:`ingest`).
+        lohi: The points' bounding box (2, 3) [m] (:func:`ingest`).
+        idx, cellof, fill, slots, node_f, node_i: Arrays sized by :func:`capacity`, filled:
+            idx (N,): rows of ``pts`` in cell order; node_f (M, 7): lower corner, cell size
+            and upper corner of each grid (a cell's box is clipped to the corners, which
+            bound the grid's points); node_i (M, 4): cells per axis and first slot; slots
+            (S, 3): kind (:data:`LEAF`, :data:`SAME` or a node), first and end position in
+            ``idx``. cellof, fill: scratch.
 
     Returns:
-        (pts, vel; idx (N,): rows of ``pts`` in cell order; node_f (M, 7): lower corner, cell
-        size and upper corner of each grid (a cell's box is clipped to the corners, which
-        bound the grid's points); node_i (M, 4): cells per axis and first slot; slots (S, 3):
-        kind (:data:`LEAF`, :data:`SAME` or a node), first and end position in ``idx``;
-        vmax: the largest speed [m/s]; slack [m]: a bound on the rounding of cell indices).
+        (grids M, slots S, the largest speed [m/s], slack [m]: a bound on the rounding of
+        cell indices). Only scalars: a compiled function returning arrays boxes each
+        (unpickling its dtype), which costs microseconds a call.
     """
     n = pts.shape[0]
     vmax = 0.0
@@ -209,15 +248,11 @@ def build_index(pts, vel, lo, hi):
         v2 = vel[j, 0] * vel[j, 0] + vel[j, 1] * vel[j, 1] + vel[j, 2] * vel[j, 2]
         vmax = v2 if v2 > vmax else vmax
     big = 0.0
+    lo, hi = lohi[0], lohi[1]
     for k in range(3):
         big = max(big, abs(lo[k]), abs(hi[k]))
-    max_nodes = 1 + DEPTH * (n // (LEAF_MAX + 1) + 1)
-    max_slots = (DEPTH + 1) * int(4.0 * n / PER_CELL + 8.0) + 8 * max_nodes + 8
-    node_f = np.empty((max_nodes, 7))
-    node_i = np.empty((max_nodes, 4), dtype=np.int64)
-    slots = np.empty((max_slots, 3), dtype=np.int64)
-    idx, cellof = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
-    fill = np.empty(int(4.0 * n / PER_CELL + 8.0) + 1, dtype=np.int64)
+    lo, hi = lohi[0], lohi[1]
+    max_nodes, max_slots = node_f.shape[0], slots.shape[0]
     cell, dims = _cell_size(lo, hi, n)
     node_f[0, :3], node_f[0, 3], node_f[0, 4:] = lo, cell, hi
     node_i[0, :3], node_i[0, 3] = dims, 0
@@ -265,7 +300,7 @@ def build_index(pts, vel, lo, hi):
         if level_begin == level_end:
             break
     slack = 1e-12 * (1.0 + big)
-    return pts, vel, idx, node_f[:nodes].copy(), node_i[:nodes].copy(), slots[:used].copy(), np.sqrt(vmax), slack
+    return nodes, used, np.sqrt(vmax), slack
 
 
 @njit(cache=True, inline="always")
@@ -505,15 +540,15 @@ class CloudGrid:
 
     def __init__(self, cloud: np.ndarray, velocity: np.ndarray | None = None):
         cloud = np.asarray(cloud, dtype=float)
-        pts = np.empty((cloud.shape[0], 3))
-        bad, lo, hi = ingest(cloud, pts)
+        buf = IndexBuffers(cloud.shape[0])
+        bad = ingest(cloud, buf.pts, buf.lohi)
         if bad >= 0:
             raise InvalidObstacle(f"point cloud point {bad} is not finite")
         vel = np.zeros((0, 3)) if velocity is None else np.ascontiguousarray(
-            np.broadcast_to(np.asarray(velocity, dtype=float), pts.shape)
+            np.broadcast_to(np.asarray(velocity, dtype=float), cloud.shape)
         )
         #: The tuple :func:`nearest_k` takes.
-        self.index = build_index(pts, vel, lo, hi)
+        self.index = buf.build(vel)
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -595,9 +630,9 @@ class PointCloud(Obstacle):
         p = _array(positions, "point cloud positions")
         _shape(p, "point cloud positions")
         n = p.shape[0]
-        spare = getattr(self, "_spare", None)  # two buffers in turn: no allocation per frame
-        pts = spare if spare is not None and spare.shape[0] == n else np.empty((n, 3))
-        bad, lo, hi = ingest(p, pts)
+        spare = self.__dict__.get("_spare")  # two sets of buffers in turn: no allocation per frame
+        buf = spare if spare is not None and spare.n == n else IndexBuffers(n)
+        bad = ingest(p, buf.pts, buf.lohi)
         if bad >= 0:
             raise InvalidObstacle(f"point cloud positions hold a non-finite point, the first at index {bad}")
         if velocities is None:
@@ -608,21 +643,26 @@ class PointCloud(Obstacle):
                 v = np.broadcast_to(v, (n, 3))
             _shape(v, "point cloud velocities", n)
             vel = np.empty((n, 3))
-            bad, _, _ = ingest(v, vel)
-            if bad >= 0:
+            if ingest(v, vel, np.empty((2, 3))) >= 0:
                 raise InvalidObstacle(
-                    f"point cloud velocities hold a non-finite velocity, the first at index {bad}"
+                    f"point cloud velocities hold a non-finite velocity, the first at index "
+                    f"{int(np.argmax(~np.isfinite(v).all(axis=1)))}"
                 )
-        return pts, vel, build_index(pts, vel, lo, hi)
+        self._staged = buf
+        return buf.pts, vel, buf.build(vel)
 
     def assign(self, points: np.ndarray, velocities: np.ndarray, index: tuple | None = None) -> None:
         """Take what :meth:`validate` returned (points (N, 3), velocities (N, 3) or (0, 3):
         zero, and their index)."""
-        old = getattr(self, "points", None)
-        self.points, self._velocities = points, velocities
+        staged = self.__dict__.get("_staged")
+        if index is None or staged is None or staged.pts is not points:
+            index = CloudGrid(points, velocities if velocities.size else None).index
+            staged = None
+        self.points, self._velocities = index[0], velocities
         #: The search index (:func:`build_index`), built by :meth:`validate`: a tick only searches it.
-        self.index = index if index is not None else CloudGrid(points, velocities if velocities.size else None).index
-        self._spare = old if old is not None and old is not points else None
+        self.index = index
+        current = self.__dict__.get("_buffers")
+        self._buffers, self._spare, self._staged = staged, current, None
 
     @property
     def velocities(self) -> np.ndarray:
