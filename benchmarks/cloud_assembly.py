@@ -77,10 +77,10 @@ def _one_size(robot, sc, n: int, rng) -> None:
     stamp = lambda k: problem.update_obstacles(clouds[k % 8], t=k * dt)  # noqa: E731
     print("  update_obstacles        ", _stats(_time(stamp)))
 
-    def sensed(k):
-        problem.update_obstacles(clouds[k % 8], t=k * dt)
+    def sensed(k):  # stamps go on from those of the previous measurement (they never go back)
+        problem.update_obstacles(clouds[k % 8], t=(k + 3000) * dt)
         robot.compute(q)
-        asm.fill(q, k * dt)
+        asm.fill(q, (k + 3000) * dt)
 
     print("  update + assembly       ", _stats(_time(sensed)))
 
