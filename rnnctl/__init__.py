@@ -8,6 +8,7 @@ problem.
 
 from rnnctl.batched import BatchedController
 from rnnctl.controller import Controller, TickInfo
+from rnnctl.live import Clock, warm_up
 from rnnctl.exceptions import (
     EmptyPointCloud,
     InvalidClassK,
@@ -24,6 +25,7 @@ from rnnctl.exceptions import (
     RunTooLarge,
     ScenarioError,
     SolverError,
+    StampError,
     ToolNotFound,
     UnknownLink,
     UnknownScenario,
@@ -66,6 +68,7 @@ __all__ = [
     "Capsule",
     "Circle",
     "ClassK",
+    "Clock",
     "CollisionPairs",
     "Controller",
     "ControlParameters",
@@ -108,10 +111,12 @@ __all__ = [
     "SelfClearance",
     "simulate",
     "SolverError",
+    "StampError",
     "SolverSpec",
     "Sphere",
     "TickInfo",
     "ToolNotFound",
     "UnknownLink",
     "UnknownScenario",
+    "warm_up",
 ]

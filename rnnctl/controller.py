@@ -51,14 +51,18 @@ class TickInfo:
             the same for every solver, and relaxed (see :mod:`rnnctl.qp.obstacle_rows`).
         dropped: Pairs within the activation distance left without a row by the row budget.
         solve_time: Wall time of kinematics + assembly + solve [s].
+        deadline_misses: Steps, since the controller was made or reset, whose t came more
+            than 1.5 control periods after the previous step's: the loop overran its period
+            (a live loop on the wall clock; a loop on nominal times k·Δt never misses).
     """
 
-    __slots__ = ("stopped", "clipped", "clip", "solve_time", "_iterations", "_infeasible", "_params", "_rnn", "_tol")
+    __slots__ = ("stopped", "clipped", "clip", "solve_time", "deadline_misses", "_iterations", "_infeasible",
+                 "_params", "_rnn", "_tol")  # fmt: skip
 
     def __init__(self, params: np.ndarray, rnn: bool = False, tolerance: float = 0.0):
         self.stopped = self.clipped = self._infeasible = False
         self.clip = self.solve_time = 0.0
-        self._iterations = 0
+        self._iterations = self.deadline_misses = 0
         # The assembly writes its unavoidable and dropped counts into its params, and the
         # RNN's tick its steps and residuals: read on use.
         self._params, self._rnn, self._tol = params, rnn, tolerance
@@ -93,7 +97,7 @@ class TickInfo:
         return (
             f"TickInfo(infeasible={self.infeasible}, stopped={self.stopped}, clipped={self.clipped}, "
             f"clip={self.clip}, iterations={self.iterations}, unavoidable={self.unavoidable}, "
-            f"dropped={self.dropped}, solve_time={self.solve_time})"
+            f"dropped={self.dropped}, solve_time={self.solve_time}, deadline_misses={self.deadline_misses})"
         )
 
 
@@ -159,6 +163,7 @@ class Controller:
         self._solution: qpsolvers.Solution | None = None
         self._nq = self.robot.nq
         self._t_last = -np.inf
+        self._late = 1.5 * self.control_dt  # a step later than this after the previous one missed its deadline
         self._model, self._data = self.robot.model, self.robot.data
         # Where the views of Pinocchio's data are zero-copy, the binding call is all it takes.
         self._cjj = pin.computeJointJacobians if self.robot.views.zero_copy else _compute(self.robot)
@@ -176,6 +181,7 @@ class Controller:
         if self._rnn is not None:
             self._rnn = RNNTick(self.assembly, self.solver)
         self._t_last = -np.inf
+        self.info.deadline_misses = 0
         self._fast = self._fast_path()
 
     def step(self, q: np.ndarray, t: float) -> np.ndarray:
@@ -205,6 +211,8 @@ class Controller:
             q = np.ascontiguousarray(self.robot.check_configuration(q), dtype=float)
         if not (type(t) is float and math.isfinite(t) and t >= self._t_last):
             t = self._time(t)
+        if t - self._t_last > self._late and self._t_last > -np.inf:
+            self.info.deadline_misses += 1
         self._t_last = t
         start = time.perf_counter()
         info, asm = self.info, self.assembly
@@ -249,7 +257,7 @@ class Controller:
         cjj, model, data, V = pin.computeJointJacobians, self._model, self._data, self.robot.views
         J, oMi, ib, fb, prims, lam, out = V.J, V.oMi, asm.ib, asm.fb, problem.prims, rnn.lam, rnn.out
         ext, command_of = asm.ext, self._command
-        params, nq = asm.params, (self._nq,)
+        params, nq, late, inf = asm.params, (self._nq,), self._late, np.inf
         clock, isfinite, f64 = time.perf_counter, math.isfinite, np.float64
         controller = self
 
@@ -265,6 +273,8 @@ class Controller:
             status = rnn_tick(q, t, J, oMi, ib, fb, problem.target_packed, prims, ext, lam, out)
             if status != OK:
                 check_status(status, q, t)
+            if t - controller._t_last > late and controller._t_last > -inf:
+                info.deadline_misses += 1
             controller._t_last = t
             command = command_of(out, params[P_CLIP])  # the update's clip: 0 inside the box, −1 not finite
             info.solve_time = clock() - start
