@@ -1,15 +1,81 @@
-"""Up-front limits of a run's RNN work: substeps per tick and ticks × substeps per run.
+"""Limits of a run's work: the RNN's substeps up front, and how QP solvers' time budgets act.
 
-A run that cannot finish in reasonable time is refused before it starts, with the
-estimate and the limit in the message, instead of running for ever (``substeps = 1e9``
-with ``tolerance = 0``). The memory of the trajectory log is bounded by the simulator
-(:meth:`rnnctl.sim.Trajectory.allocate`); with the default substeps that bound is the
-tighter one, so the per-run cap here applies to files that raise ``substeps``.
+**RNN work.** A run that cannot finish in reasonable time is refused before it starts,
+with the estimate and the limit in the message, instead of running for ever
+(``substeps = 1e9`` with ``tolerance = 0``). The memory of the trajectory log is bounded
+by the simulator (:meth:`rnnctl.sim.Trajectory.allocate`); with the default substeps that
+bound is the tighter one, so the per-run cap here applies to files that raise ``substeps``.
+
+**Per-tick time budgets of the QP solvers** (:class:`rnnctl.solvers.QPSolver`) act in one
+of two modes:
+
+- ``realtime`` (the default of the API: a :class:`~rnnctl.controller.Controller` in a
+  user's own loop): a tick that runs past its CPU-time budget has failed, and the arm is
+  told to stop. What a tick returns then depends on how fast the machine was.
+- ``offline`` (``rnnctl simulate``, ``rnnctl sweep``, ``rnnctl bench``, ``make demo``, the
+  test suite): the same budget is turned into fixed iteration caps (ProxQP's outer
+  iterations from the budget and a fixed cost per iteration, :data:`~rnnctl.solvers.proxqp_.OUTER_COST`;
+  OSQP, DAQP and the qpsolvers backends keep their own caps) and the clock never fails a
+  solve, so a rerun gives the same trajectory, bit for bit, however loaded the machine is.
+  Ticks whose wall time exceeded the budget are counted where rows are written
+  (``over_budget_ticks`` of the sweep), not acted on.
+
+The mode comes from :func:`set_budget_mode`, else the environment variable
+``RNNCTL_BUDGET`` (``realtime`` or ``offline``; inherited by worker processes), else
+``realtime``; a solver reads it once, when it is built.
 """
 
 from __future__ import annotations
 
-from rnnctl.exceptions import RunTooLarge
+import contextlib
+import os
+from collections.abc import Iterator
+
+from rnnctl.exceptions import InvalidInput, RunTooLarge
+
+#: The two modes of the QP solvers' per-tick budgets (see the module docstring).
+BUDGET_MODES = ("realtime", "offline")
+#: The environment variable naming the mode (read when no mode was set in the process).
+BUDGET_ENV = "RNNCTL_BUDGET"
+_mode: str | None = None
+
+
+def budget_mode() -> str:
+    """The mode solvers built now take: ``"realtime"`` or ``"offline"``.
+
+    Raises:
+        InvalidInput: ``RNNCTL_BUDGET`` holds something else.
+    """
+    if _mode is not None:
+        return _mode
+    value = os.environ.get(BUDGET_ENV, "").strip() or "realtime"
+    if value not in BUDGET_MODES:
+        raise InvalidInput(f"{BUDGET_ENV} must be one of {', '.join(BUDGET_MODES)}, got {value!r}")
+    return value
+
+
+def set_budget_mode(mode: str | None) -> None:
+    """Set the mode of solvers built from now on in this process (None: back to the environment's).
+
+    Raises:
+        InvalidInput: ``mode`` is not one of :data:`BUDGET_MODES`.
+    """
+    global _mode
+    if mode is not None and mode not in BUDGET_MODES:
+        raise InvalidInput(f"budget mode must be one of {', '.join(BUDGET_MODES)}, got {mode!r}")
+    _mode = mode
+
+
+@contextlib.contextmanager
+def budget_mode_set(mode: str) -> Iterator[None]:
+    """Solvers built inside the block take ``mode``; the previous setting is restored after."""
+    global _mode
+    previous = _mode
+    set_budget_mode(mode)
+    try:
+        yield
+    finally:
+        _mode = previous
 
 #: Most RNN substeps (implicit steps or Euler substeps) in one control tick.
 MAX_SUBSTEPS = 10_000

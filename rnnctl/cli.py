@@ -154,6 +154,11 @@ def _cmd_simulate(args) -> int:
 
     scenario = load_scenario(args.scenario)
     scenario = scenario.with_overrides(duration=args.duration, avoidance=False if args.no_avoidance else None)
+    controller = None
+    if args.solver in table1_methods():  # a Table-1 method that is not a QP solver (pink, neo, apf, …)
+        from rnnctl.methods import make_controller
+
+        controller = make_controller(args.solver, scenario.control_problem(), scenario.control_dt)
     out = (
         Path(args.out)
         if args.out is not None
@@ -162,7 +167,10 @@ def _cmd_simulate(args) -> int:
     stage = open_run_folder(out)  # --out is checked, and proved writable, before any work
     bar = progress_bar(scenario.name, quiet=args.quiet)
     try:
-        result = simulate(scenario, args.solver, settings=args.settings, progress=bar)
+        if controller is None:
+            result = simulate(scenario, args.solver, settings=args.settings, progress=bar)
+        else:
+            result = simulate(scenario, controller=controller, progress=bar)
         write_run_files(result, stage.path, figures=not args.no_figures)
         extras = viz_cli.write_extras(args, result, stage.path, announce=False)
         stage.commit()
@@ -224,6 +232,16 @@ def _needs_extra(name: str, extra: str, exc: ImportError) -> Callable[[list[str]
     return run
 
 
+def table1_methods() -> list[str]:
+    """The Table-1 methods (:mod:`rnnctl.methods`) that are not solver names: ``simulate --solver``
+    runs them too, so that one scene of a sweep can be rerun with any of its methods."""
+    from rnnctl.methods import METHODS
+    from rnnctl.solvers import available_solvers
+
+    solvers = set(available_solvers())
+    return [m for m in METHODS if m not in solvers]
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``rnnctl`` argument parser."""
     from rnnctl.solvers import available_solvers
@@ -237,8 +255,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--solver",
         default="rnn",
-        choices=available_solvers(),
-        help="rnn (default), rnn-paper (the paper's (15) as written), osqp, proxqp, …",
+        choices=[*available_solvers(), *table1_methods()],
+        help="rnn (default), rnn-paper (the paper's (15) as written), osqp, proxqp, …, or a Table-1 "
+        "method of `rnnctl sweep` (zhang-wang, apf, null-space, damper, neo, pink)",
     )
     p.add_argument("--no-avoidance", action="store_true", help="drop the obstacle rows (11d)")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="override the duration [s]")
@@ -289,7 +308,10 @@ def _dispatch(argv: list[str] | None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help (0), or a usage error already printed as one line (2)
         return exc.code if isinstance(exc.code, int) else (EXIT_OK if exc.code is None else EXIT_BAD_INPUT)
-    return args.func(args)
+    from rnnctl.budget import budget_mode_set
+
+    with budget_mode_set("offline"):  # every command runs offline: results do not depend on the load
+        return args.func(args)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -34,7 +34,7 @@ def _assembled(name: str, t: float = 0.3):
     return c.assembly
 
 
-@pytest.mark.parametrize("method", [m for m in METHODS if m != "pink"])
+@pytest.mark.parametrize("method", [m for m in METHODS if m != "pink"])  # pink: below
 def test_every_method_runs_inside_the_box(method):
     sc = _scene("moving-obstacle", 0.5)
     result = simulate(sc, controller=make_controller(method, sc.control_problem(), DT))
@@ -119,13 +119,93 @@ def test_bad_method_and_parameters_raise():
             bad()
 
 
-def test_pink_peer_tracks_and_skips_what_it_cannot_express():
+def test_pink_peer_tracks_and_keeps_clearance_on_spheres_and_cylinders():
     pytest.importorskip("pink")
-    from rnnctl.methods import PinkUnsupported
+    for name in ("panda-sphere", "iiwa-cylinder"):  # pink 4.4's own barriers cannot hold a cylinder
+        sc = _scene(name, 0.3)
+        result = simulate(sc, controller=make_controller("pink", sc.control_problem(), DT))
+        assert result.metrics.stopped_ticks == 0
+        assert result.metrics.min_clearance_m > sc.parameters.safety_distance - 1e-3
 
-    sc = _scene("panda-sphere", 0.3)
-    result = simulate(sc, controller=make_controller("pink", sc.control_problem(), DT))
-    assert result.metrics.stopped_ticks == 0
-    assert result.metrics.min_clearance_m > 0
-    with pytest.raises(PinkUnsupported, match="Cylinder"):
-        make_controller("pink", _scene("iiwa-cylinder").control_problem(), DT)
+
+def test_pink_barrier_rows_are_pinks_own_collision_barrier_on_coal_shapes():
+    """The barrier pink gets from rnnctl's rows equals pink's ``SelfCollisionBarrier`` on a
+    collision model of the points' spheres and the obstacle's coal cylinder (coal's distances
+    and pink's witness-point Jacobians: an independent computation)."""
+    pink = pytest.importorskip("pink")
+    import coal
+    import pinocchio as pin
+
+    from rnnctl.methods.pink_ import clearance_barrier, moving_points
+    from rnnctl.obstacles.obstacle import placement
+
+    sc = _scene("iiwa-cylinder")
+    c = Controller(sc.control_problem(), ExactQP(), DT)
+    q = c.robot.configuration(sc.q0)
+    c.step(q, 0.0)
+    robot, problem = c.robot, c.problem
+    geometry = pin.GeometryModel()
+    for cp in moving_points(robot):
+        frame = robot.model.frames[robot.model.getFrameId(f"rnnctl_cp_{cp.name}")]
+        geometry.addGeometryObject(
+            pin.GeometryObject(cp.name, frame.parentJoint, frame.placement, coal.Sphere(cp.radius))
+        )
+    (shape,) = problem.obstacles[0].coal_geometries()
+    where = placement(problem.prims[0], problem.reference_points(0.0)[0])
+    ob = geometry.addGeometryObject(pin.GeometryObject("cylinder", 0, where, shape))
+    for i in range(ob):
+        geometry.addCollisionPair(pin.CollisionPair(i, ob))
+    d = sc.parameters.safety_distance
+    theirs = pink.barriers.SelfCollisionBarrier(4, d_min=d, safe_displacement_gain=0.0)
+    config = pink.Configuration(robot.model, robot.model.createData(), q, collision_model=geometry)
+    ours = clearance_barrier(4, 1.0)
+    ours.select(c.assembly)
+    h = theirs.compute_barrier(config)
+    order = np.argsort(h)
+    np.testing.assert_allclose(h[order], ours.compute_barrier(config), atol=1e-7)
+    jacobian = theirs.compute_jacobian(config)[order]
+    np.testing.assert_allclose(jacobian, ours.compute_jacobian(config), atol=1e-6)
+
+
+def test_neo_slack_makes_an_infeasible_tick_feasible():
+    """multi-obstacle starts where QP (11) has no solution (the exact QP softens); NEO's QP,
+    with the task slack, is solved as posed: its equality and bounds hold (residuals computed
+    here from the arrays), the slack takes what the task gives up, and no softening ran."""
+    from rnnctl.methods import NEO, NEOController
+
+    sc = _scene("multi-obstacle", 0.1)
+    exact = Controller(sc.control_problem(), ExactQP(), DT)
+    q = exact.robot.configuration(sc.q0)
+    exact.step(q, 0.0)
+    assert exact.info.infeasible
+    neo = NEOController(sc.control_problem(), NEO(), DT)
+    qdot = neo.step(q, 0.0)
+    assert not neo.info.infeasible and not neo.info.stopped
+    asm, sol = neo.assembly, neo.last_solution
+    slack = sol.extras["slack"]
+    np.testing.assert_allclose(asm.A @ qdot + slack, asm.b, atol=1e-8)
+    assert np.abs(slack).max() > 1e-3  # the task gave way
+    assert np.all(np.abs(qdot) <= exact.robot.v_max + 1e-12)
+    assert np.all(asm.G @ qdot <= asm.h + 1e-8)  # NEO's damper rows (asm.h holds them now)
+
+
+def test_neo_manipulability_term_raises_manipulability_on_a_free_run():
+    from rnnctl.methods import NEO, NEOController, NEOParameters
+    from rnnctl.methods.neo import Manipulability
+
+    sc = load_scenario("iiwa-cylinder").with_overrides(duration=1.0, avoidance=False)
+    robot = sc.load_robot()
+    meter = Manipulability(robot, [0, 1, 2])
+    q = robot.configuration(sc.q0)
+    m0, grad = meter.gradient(q)
+    steps = np.eye(robot.n) * 1e-6
+    value = meter.value
+    fd = [(value(robot.integrate(q, s, 1.0)) - value(robot.integrate(q, -s, 1.0))) / 2e-6 for s in steps]
+    np.testing.assert_allclose(grad, fd, atol=1e-7)  # Pinocchio's ∂J/∂θ against finite differences
+    final = {}
+    for gain in (0.0, 1.0):
+        c = NEOController(sc.control_problem(robot), NEO(NEOParameters(manipulability_gain=gain)), DT)
+        log = simulate(sc, controller=c, geometry=False).trajectory
+        final[gain] = np.mean([meter.value(qk) for qk in log.q[-50:]])
+        assert log.stopped.sum() == 0
+    assert final[1.0] > 1.05 * final[0.0], final

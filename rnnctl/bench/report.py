@@ -7,11 +7,10 @@ written when the benchmark ran.
 
 from __future__ import annotations
 
-import os
 import sys
-import tempfile
 from pathlib import Path
 
+from rnnctl.atomic import atomic_write
 from rnnctl.bench import tables
 from rnnctl.bench.format import fmt, meta, of_kind, table
 from rnnctl.bench.results import read_csv
@@ -242,15 +241,7 @@ def write_report(csv_path: Path, md_path: Path) -> Path:
     md_path.parent.mkdir(parents=True, exist_ok=True)
     png = plot(rows, md_path.with_name(md_path.stem + "-time-accuracy.png"))
     text = render(rows, png.name if png else None)
-    fd, tmp = tempfile.mkstemp(prefix=f".{md_path.name}.", dir=md_path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, md_path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write(md_path, text)  # normal file modes (umask), not mkstemp's 0600
     return md_path
 
 

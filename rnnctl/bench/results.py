@@ -8,12 +8,12 @@ it, then ``os.replace``), so a crash never leaves half a table.
 from __future__ import annotations
 
 import csv
-import os
-import tempfile
+import io
 import typing
 from dataclasses import fields
 from pathlib import Path
 
+from rnnctl.atomic import atomic_write
 from rnnctl.bench.config import BenchmarkError
 from rnnctl.bench.rows import ROW_KINDS, Row, field_type
 
@@ -39,19 +39,13 @@ def write_csv(rows: typing.Iterable[Row], path: Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     header = columns()
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(header)
-            for row in rows:
-                values = {"kind": row.kind, **{f.name: _cell(getattr(row, f.name)) for f in fields(row)}}
-                w.writerow([values.get(c, "") for c in header])
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    text = io.StringIO(newline="")
+    w = csv.writer(text)
+    w.writerow(header)
+    for row in rows:
+        values = {"kind": row.kind, **{f.name: _cell(getattr(row, f.name)) for f in fields(row)}}
+        w.writerow([values.get(c, "") for c in header])
+    atomic_write(path, text.getvalue())  # normal file modes (umask), not mkstemp's 0600
     return path
 
 

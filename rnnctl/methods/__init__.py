@@ -15,6 +15,8 @@ zhang-wang escape-velocity rows k·D, no obstacle velocity (:mod:`rnnctl.methods
 apf        artificial potential field (:mod:`rnnctl.methods.potential_field`)
 null-space null-space projection of the distance gradient (:mod:`rnnctl.methods.null_space`)
 damper     velocity damper of NEO / mink in QP (11) (:mod:`rnnctl.methods.damper`)
+neo        NEO in full: task slack (weight 1/e), manipulability, joint and obstacle dampers
+           (:mod:`rnnctl.methods.neo`)
 pink       pink's ``solve_ik`` with spherical barriers (:mod:`rnnctl.methods.pink_`; optional)
 ========== ================================================================================
 """
@@ -27,6 +29,7 @@ from rnnctl.controller import Controller
 from rnnctl.exceptions import RnnctlError
 from rnnctl.methods.damper import VelocityDamper
 from rnnctl.methods.exact import ExactQP
+from rnnctl.methods.neo import NEO, NEOController, NEOParameters
 from rnnctl.methods.null_space import NullSpace
 from rnnctl.methods.pink_ import PinkController, PinkPeer, PinkUnsupported
 from rnnctl.methods.potential_field import PotentialField
@@ -56,6 +59,7 @@ METHODS: dict[str, Callable[[ControlProblem, float], Controller]] = {
     "apf": _solver(PotentialField),
     "null-space": _solver(NullSpace),
     "damper": _solver(VelocityDamper),
+    "neo": lambda problem, dt: NEOController(problem, NEO(), dt),
     "pink": lambda problem, dt: PinkController(problem, PinkPeer(), dt),
 }
 
@@ -75,6 +79,9 @@ def make_controller(method: str, problem: ControlProblem, control_dt: float) -> 
 __all__ = [
     "METHODS",
     "ExactQP",
+    "NEO",
+    "NEOController",
+    "NEOParameters",
     "NullSpace",
     "PinkController",
     "PinkPeer",

@@ -1,36 +1,39 @@
-r"""pink (Caron et al.) as an external peer: ``pink.solve_ik`` with spherical barriers.
+r"""pink (Caron et al.) as an external peer: ``pink.solve_ik`` with a clearance barrier.
 
-Per tick, on a copy of the robot's Pinocchio model with one fixed frame per obstacle
-point (moved to the obstacle's position at t), pink solves
+Per tick, pink solves
 
 .. math::
 
-    \min_{\Delta q}\ \|J_x\Delta q + \gamma\,e\|^2 + \text{pink's damping and safe-displacement
-    terms}\quad\text{s.t.}\quad \tfrac{\partial h_{ij}}{\partial q}\tfrac{\Delta q}{\Delta t}
-    \ge -\kappa\,\frac{h_{ij}}{1 + |h_{ij}|},\quad h_{ij} = |A_i - O_j|^2 - d_{min,ij}^2,
+    \min_{\Delta q}\ \|J_x\Delta q + \gamma\,e\|^2 + \text{pink's damping}
+    \quad\text{s.t.}\quad \frac{\partial h_{ij}}{\partial q}\frac{\Delta q}{\Delta t}
+    \ge -\kappa\,h_{ij},\quad h_{ij} = |O_j A_i| - r_i - d,
 
 plus pink's configuration and velocity limits, with DAQP, and returns θ̇ = Δq/Δt. The task
 is pink's ``FrameTask`` on rnnctl's task frame (position cost 1, orientation cost 0, its
 target orientation the current one) with gain γ = kΔt, i.e. the feedback k(x_d − x) of
-(11b) without the feed-forward ẋ_d (a pink task is a cost on the pose error). Each
-(critical point A_i, obstacle point O_j) pair is one ``BodySphericalBarrier`` with
-d_min = r_i + R_j + d (R_j the sphere's radius, 0 for a point) and gain κ (default 200,
-pink's own gain function h/(1 + |h|)); critical points fixed to the base get none
-(:func:`moving_points`). pink's barriers see no obstacle velocity.
+(11b) without the feed-forward ẋ_d (a pink task is a cost on the pose error).
 
-pink 4.4 expresses distances between frame origins only: point sets and spheres map onto
-it, cylinders, boxes and capsules do not (their nearest point moves over the surface):
-:class:`PinkUnsupported` is raised for them and the sweep records the run as skipped.
-pink's safe-displacement cost is off (gain 0; pink's default is 3): for
-``BodySphericalBarrier`` it is a Tikhonov term 3/|∂h/∂q|² · |Δq|² per barrier, which at
-Δt = 2 ms outweighs the task cost |JΔq + γe|² by orders of magnitude (Δq ~ 1e-3 rad), and
-with it the arm hardly tracks (max error p50 0.37 m on a first 8-scene sweep).
+The barrier is a ``pink.barriers.Barrier`` (:class:`ClearanceBarrier`) whose h and ∂h/∂q
+are those of rnnctl's obstacle rows at the tick: h = D (clearance − d − margin) and
+∂h/∂q = n_ijᵀ J_{A_i}, for the :data:`PAIRS` nearest pairs whose point can move. pink's
+class-K term is linear, κh with κ = 200 /s (the paper's g = 200|D|), and it sees no
+obstacle velocity. So pink gets the same body model and the same distances as every other
+method, for every obstacle kind rnnctl has. pink's own barriers do not serve here: 4.4's
+``BodySphericalBarrier`` measures distances between frame origins (points and spheres only,
+no cylinder), and its ``SelfCollisionBarrier`` on a collision model of the points' spheres
+and the obstacles' coal shapes gives the same rows but costs 5 ms a tick in Python (one
+``getJointJacobian`` and ``np.allclose`` per pair): 15 s per 5 s scene.
+
+pink's safe-displacement cost is off (gain 0): it is a Tikhonov term r/|∂h/∂q|² · |Δq|²,
+which at Δt = 2 ms outweighs the task cost |JΔq + γe|² by orders of magnitude (Δq ~ 1e-3
+rad), and with it the arm hardly tracks (max error p50 0.37 m on a first 8-scene sweep).
 
 A ``NoSolutionFound`` from pink is a tick where the solver gave nothing usable: the
 controller stops the arm (``stopped`` tick), as for every other solver.
 
 Sources: S. Caron et al., pink (github.com/stephane-caron/pink) 4.4, ``solve_ik`` and
-``BodySphericalBarrier``; Needs the optional extra ``rnnctl[peers]`` (``pin-pink``).
+``barriers.Barrier``; needs the optional extra ``rnnctl[peers]`` (``pin-pink``; ``make
+install`` has it).
 """
 
 from __future__ import annotations
@@ -41,12 +44,14 @@ import qpsolvers
 
 from rnnctl.controller import Controller
 from rnnctl.exceptions import RnnctlError
-from rnnctl.obstacles.point_set import PointSet
-from rnnctl.obstacles.sphere import Sphere
+from rnnctl.qp.obstacle_rows import MARGIN
 from rnnctl.solvers.base import Solver
 
-#: Barrier gain κ (the value the issue tried on the paper's scenarios).
+#: Barrier gain κ [1/s] (the paper's K1 = 200 of g = 200|D|).
 BARRIER_GAIN = 200.0
+#: Pairs (critical point, obstacle primitive) pink's barrier keeps each tick: the nearest; a
+#: farther pair cannot bind (its row asks ḣ ≥ −κh, κh in metres per second).
+PAIRS = 16
 
 
 class PinkUnsupported(RnnctlError):
@@ -57,7 +62,7 @@ class PinkPeer(Solver):
     """``pink.solve_ik`` on the controller's robot, target and obstacles.
 
     Args:
-        barrier_gain: κ of every barrier (default :data:`BARRIER_GAIN`).
+        barrier_gain: κ of the collision barrier [1/s] (default :data:`BARRIER_GAIN`).
         safe_displacement_gain: pink's safe-displacement cost gain (default 0: off; see the
             module docstring).
         damping: pink's Tikhonov damping (pink's default 1e-12).
@@ -95,43 +100,17 @@ class PinkPeer(Solver):
         }
 
     def bind(self, problem, control_dt: float) -> None:
-        """Build pink's model (obstacle frames), barriers and task for ``problem``."""
+        """Build pink's task and the clearance barrier for ``problem``."""
         import pink
 
-        robot, d = problem.robot, problem.parameters.safety_distance
-        radii = []
-        for k, ob in enumerate(problem.obstacles):
-            if isinstance(ob, PointSet):
-                radii += [0.0] * ob.count
-            elif isinstance(ob, Sphere):
-                radii.append(ob.radius)
-            else:
-                raise PinkUnsupported(
-                    f"pink 4.4 cannot express obstacle {k} ({type(ob).__name__}): its barriers measure "
-                    "distances between frame origins (points and spheres only)"
-                )
+        robot = problem.robot
         self.problem, self.dt = problem, float(control_dt)
-        self.model = robot.model.copy()
-        self.obstacle_frames = [
-            self.model.addFrame(
-                pin.Frame(f"rnnctl_obstacle_{j}", 0, 0, pin.SE3.Identity(), pin.FrameType.OP_FRAME)
-            )
-            for j in range(len(radii))
-        ]
-        self.data = self.model.createData()
+        self.model, self.data = robot.model, robot.model.createData()
         self.axes = list(robot.task_axes) if problem.space_dim != 3 else [0, 1, 2]
         self.task = pink.FrameTask("rnnctl_task", position_cost=1.0, orientation_cost=0.0)
         self.task.gain = problem.parameters.gain * self.dt
-        self.barriers = [
-            pink.barriers.BodySphericalBarrier(
-                (f"rnnctl_cp_{cp.name}", f"rnnctl_obstacle_{j}"),
-                d_min=cp.radius + radii[j] + d,
-                gain=self.barrier_gain,
-                safe_displacement_gain=self.safe_displacement_gain,
-            )
-            for cp in moving_points(robot)
-            for j in range(len(radii))
-        ]
+        rows = robot.a * problem.obstacle_count
+        self.barriers = [clearance_barrier(min(PAIRS, rows), self.barrier_gain)] if rows else []
         self._solution = None
 
     def observe(self, q: np.ndarray, t: float) -> None:
@@ -148,11 +127,8 @@ class PinkPeer(Solver):
         import pink
         from pink.exceptions import NoSolutionFound
 
-        points = self.problem.reference_points(self.t)
-        for fid, p in zip(self.obstacle_frames, points, strict=True):
-            full = np.zeros(3)
-            full[self.axes] = p
-            self.model.frames[fid].placement = pin.SE3(np.eye(3), full)
+        for barrier in self.barriers:
+            barrier.select(assembly)
         config = pink.Configuration(self.model, self.data, self.q, copy_data=False)
         goal = np.array(assembly.pos[0])
         m = len(self.axes)
@@ -181,12 +157,54 @@ class PinkPeer(Solver):
         return sol
 
 
+def clearance_barrier(dim: int, gain: float):
+    """A :class:`ClearanceBarrier` (built on first use: pink is optional)."""
+    import pink
+
+    global ClearanceBarrier
+    if ClearanceBarrier is None:
+
+        class ClearanceBarrier(pink.barriers.Barrier):
+            """pink barrier h = D of the ``dim`` nearest obstacle rows of the tick (see the module).
+
+            :meth:`select` picks the rows from the tick's assembly before pink evaluates the
+            barrier: finite D, a point that can move (a row of zeros is no constraint pink can
+            keep), the nearest first; unused slots repeat the farthest chosen row.
+            """
+
+            def __init__(self, dim: int, gain: float):
+                super().__init__(dim, gain=gain, safe_displacement_gain=0.0)
+                self.h, self.jacobian = np.zeros(dim), None
+
+            def select(self, assembly) -> None:
+                D, G = assembly.rows[:, MARGIN], assembly.G
+                usable = np.isfinite(D) & (np.abs(G).max(axis=1) > 0) if G.shape[0] else np.zeros(0, bool)
+                order = np.flatnonzero(usable)
+                order = order[np.argsort(D[order], kind="stable")][: self.dim]
+                if not order.size:  # nothing near: a constraint that cannot bind
+                    self.h, self.jacobian = np.full(self.dim, 1e3), np.zeros((self.dim, G.shape[1]))
+                    return
+                order = np.concatenate([order, np.full(self.dim - order.size, order[-1])])
+                self.h, self.jacobian = D[order].copy(), -G[order]  # ∂h/∂q = nᵀJ_A = −(row of G)
+
+            def compute_barrier(self, configuration) -> np.ndarray:
+                return self.h
+
+            def compute_jacobian(self, configuration) -> np.ndarray:
+                return self.jacobian
+
+    return ClearanceBarrier(dim, gain)
+
+
+ClearanceBarrier = None
+
+
 def moving_points(robot) -> list:
     """The critical points whose Jacobian is not identically zero (checked at 3 random q).
 
-    A point fixed to the base (e.g. on the iiwa's and the Panda's shoulder axis) gets no
-    barrier: its distance cannot change, and pink's safe-displacement weight divides by
-    |∂h/∂q|² = 0 (NaN in the QP).
+    A point fixed to the base (e.g. on the iiwa's shoulder axis) gets no barrier pair: its
+    distance cannot change, and pink's safe-displacement weight divides by |∂h/∂q|² = 0
+    (NaN in the QP).
     """
     rng = np.random.default_rng(0)
     lo, hi = np.where(robot.bounded, robot.q_min, -np.pi), np.where(robot.bounded, robot.q_max, np.pi)

@@ -206,7 +206,7 @@ class DAQPSolver(QPSolver):
         )
         if (
             x is not None
-            and clock() - begin <= self.time_limit
+            and self.within_budget(begin)
             and primal_residual_of(G, h, A, b, lb, ub, x) <= self.feasibility_tolerance
         ):
             self.last_feasible = True

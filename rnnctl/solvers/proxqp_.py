@@ -26,14 +26,19 @@ INNER_ITERATIONS = 100
 #: solve of a feasible QP converges in a few; of an infeasible one it may run out without a
 #: verdict, and the softened QP is solved instead.
 OUTER_ITERATIONS = {"hard": 100, "hard-cold": 30, "soft": 300}
-#: First estimate of the cost of an outer iteration [s], refined by every solve.
+#: First estimate of the cost of an outer iteration [s], refined by every solve in the
+#: realtime budget mode; in the offline mode (:mod:`rnnctl.budget`) the fixed cost that turns
+#: a solve's allowance into its outer-iteration cap (4 ms → 40), so that the cap does not
+#: depend on how fast the machine was.
 OUTER_COST = 1e-4
 
 
 class _ProxQPWorkspace(Workspace):
     """One dense ProxQP instance; ``fresh`` re-initialises it on every solve (a cold start)."""
 
-    def __init__(self, problem: qpsolvers.Problem, eps_abs: float | None, kind: str = "hard"):
+    def __init__(
+        self, problem: qpsolvers.Problem, eps_abs: float | None, kind: str = "hard", offline: bool = False
+    ):
         self.n = problem.P.shape[0]
         self.n_eq = problem.A.shape[0]
         self.n_in = 0 if problem.G is None else problem.G.shape[0]
@@ -55,6 +60,7 @@ class _ProxQPWorkspace(Workspace):
         self.qp.settings.max_iter_in = INNER_ITERATIONS
         self.outer_cost = OUTER_COST
         self.max_outer = OUTER_ITERATIONS[kind]
+        self.offline = offline
         self.initialised = False
 
     def _data(self, problem: qpsolvers.Problem):
@@ -73,7 +79,7 @@ class _ProxQPWorkspace(Workspace):
             self.initialised = True
         else:
             self.qp.update(None, g, A, b, C, lo, up, lb, ub)
-        outer = self.time_limit / self.outer_cost
+        outer = self.time_limit / (OUTER_COST if self.offline else self.outer_cost)
         self.qp.settings.max_iter = int(min(max(outer, 1.0), self.max_outer))
         start = clock()
         self.qp.solve()
@@ -106,7 +112,7 @@ class ProxQPSolver(QPSolver):
     budget_periods = 4.0
 
     def make_workspace(self, problem: qpsolvers.Problem, kind: str) -> Workspace:
-        return _ProxQPWorkspace(problem, self.eps_abs, kind)
+        return _ProxQPWorkspace(problem, self.eps_abs, kind, self.offline)
 
     def solve_hard(self, problem: qpsolvers.Problem) -> qpsolvers.Solution:
         """QP (11); a warm-started "infeasible" verdict is checked again from a cold start.

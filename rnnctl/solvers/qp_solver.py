@@ -7,12 +7,19 @@ the following ones, warm-started from the previous tick, with setup outside the 
 Budget. Every tick has a time budget (``time_limit``; by default :meth:`QPSolver.default_budget`, see
 :class:`~rnnctl.solvers.SolverSpec`) shared by its solves (hard, then softened; the hard
 one gets at most :data:`HARD_SHARE` of it), and every solver an iteration cap. The budget
-counts the CPU time of the controller's thread (:func:`time.thread_time`): on a dedicated
-real-time machine that is its wall time, and on a shared one other processes do not
-change the results. ProxQP's outer-iteration cap is set from the time left; OSQP, DAQP,
-quadprog and Clarabel are bounded by their iteration caps and checked after the call. A
-solve that ends past the budget failed; if the softened solve fails too, the robot is told
-to stop (inside the box) and the tick is counted as stopped.
+counts the CPU time of the controller's thread (:func:`time.thread_time`). How it acts is
+the budget mode of :mod:`rnnctl.budget`, read when the solver is built:
+
+- ``realtime``: ProxQP's outer-iteration cap is set from the time left; OSQP, DAQP,
+  quadprog and Clarabel are bounded by their iteration caps and checked after the call. A
+  solve that ends past the budget failed; if the softened solve fails too, the robot is
+  told to stop (inside the box) and the tick is counted as stopped. CPU time still moves
+  with the machine's load (caches, frequency, the clock's granularity), so such a tick's
+  outcome does.
+- ``offline``: the hard solve gets :data:`HARD_SHARE` of the budget and the softened one
+  all of it, as fixed allowances that ProxQP turns into an outer-iteration cap at a fixed
+  cost per iteration; the clock never fails a solve. The outcome of every tick is then a
+  function of its QP alone.
 """
 
 from __future__ import annotations
@@ -23,6 +30,7 @@ from abc import abstractmethod
 import numpy as np
 import qpsolvers
 
+from rnnctl.budget import budget_mode
 from rnnctl.exceptions import InvalidInput
 from rnnctl.solvers.base import Solver
 from rnnctl.solvers.softening import restrict_solution, softened_problem
@@ -63,6 +71,11 @@ class QPSolver(Solver):
         settings: ``"default"`` (the solver's own tolerances) or ``"high"`` (1e-9).
         feasibility_tolerance: A hard solution with primal residual above this, in the
             problem's units, counts as infeasible and triggers the softened solve.
+        time_limit: CPU-time budget of a tick [s].
+
+    Attributes:
+        offline: The budget acts as fixed iteration caps, never as a clock
+            (:mod:`rnnctl.budget`'s ``offline`` mode when the solver was built).
     """
 
     def __init__(self, settings: str = "high", feasibility_tolerance: float = 1e-6, time_limit: float = 0.01):
@@ -74,6 +87,7 @@ class QPSolver(Solver):
         self.eps_abs = SETTINGS_PRESETS[settings]["eps_abs"]
         self.feasibility_tolerance = feasibility_tolerance
         self.time_limit = float(time_limit)
+        self.offline = budget_mode() == "offline"
         self.reset()
 
     #: Default budget per tick, in control periods (:meth:`default_budget`).
@@ -97,6 +111,7 @@ class QPSolver(Solver):
             "eps_abs": self.eps_abs,
             "feasibility_tolerance": self.feasibility_tolerance,
             "time_limit_s": self.time_limit,
+            "budget": "offline" if self.offline else "realtime",
         }
 
     @abstractmethod
@@ -129,6 +144,9 @@ class QPSolver(Solver):
         if not np.isfinite(self._deadline):  # called outside a tick: the whole budget, no share
             ws.time_limit = self.time_limit
             return ws.solve(problem)
+        if self.offline:  # fixed allowances, whatever the clock says
+            ws.time_limit = self.time_limit * (1.0 if kind == "soft" else HARD_SHARE)
+            return ws.solve(problem)
         self._deadline += clock() - before
         now = clock()
         deadline = self._deadline
@@ -140,6 +158,11 @@ class QPSolver(Solver):
             sol.found = False
             sol.extras = {**(sol.extras or {}), "status": "time limit"}
         return sol
+
+    def within_budget(self, begin: float) -> bool:
+        """Whether a solve begun at ``clock() == begin`` ended within the tick's budget
+        (always, offline: the clock never fails a solve there)."""
+        return self.offline or clock() - begin <= self.time_limit
 
     def solve_hard(self, problem: qpsolvers.Problem) -> qpsolvers.Solution:
         """Solve QP (11) as posed (cold-started right after an infeasible tick)."""

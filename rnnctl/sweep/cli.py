@@ -60,10 +60,28 @@ def add_arguments(p) -> None:
         metavar="M=N,...",
         help="run a method on the first N scenes of each robot only (default pink=200)",
     )
-    p.add_argument("--duration", type=float, default=5.0, metavar="S", help="scene length [s] (default 5)")
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="run length [s], at most the scenes' 5 s horizon (default 5); a scene does not depend on it",
+    )
     p.add_argument("--out", default="sweeps", metavar="DIR", help="results folder (default sweeps)")
     p.add_argument("--workers", type=int, default=2, help="local cluster worker processes (default 2)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="use this Dask scheduler instead")
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="use the Dask scheduler at ADDRESS (e.g. tcp://10.0.0.5:8786) instead of a local cluster",
+    )
+    p.add_argument(
+        "--worker-timeout",
+        type=float,
+        default=60.0,
+        metavar="S",
+        help="stop with an error after S seconds without any Dask worker (default 60)",
+    )
     p.add_argument("--chunk", type=int, default=50, help="rows per appended chunk file (default 50)")
     p.add_argument("--report", action="store_true", help="only write the report from the results in --out")
     p.add_argument("--no-report", action="store_true", help="do not write the report after the sweep")
@@ -75,14 +93,21 @@ def add_arguments(p) -> None:
 def _export(robots: dict[str, int], duration: float, folder: str) -> int:
     from rnnctl.sweep.runner import make_scene
     from rnnctl.sweep.scene_io import write_scene
+    from rnnctl.sweep.scenes import SceneGenerationError
 
-    n = 0
+    n, missing = 0, []
     for robot, count in robots.items():
         for seed in range(count):
-            scene = make_scene(robot, seed, duration)
+            try:
+                scene = make_scene(robot, seed, duration)
+            except SceneGenerationError:
+                missing.append(f"{robot}-{seed:06d}")
+                continue
             write_scene(scene, Path(folder) / f"{scene.name}.toml")
             n += 1
     print(f"{n} scenario files in {folder}/")
+    if missing:
+        print(f"{len(missing)} seeds gave no valid scene (unplaceable): {', '.join(missing)}")
     return 0
 
 
@@ -105,9 +130,17 @@ def run(args) -> int:
             raise SweepError(str(exc)) from exc
         print(f"report in {path}")
         return 0
+    from rnnctl.sweep.scenes import spec_for
+
     robots = _counts(args.robots, "--robots")
-    if not (isinstance(args.duration, float) and 0 < args.duration <= 600):
-        raise SweepError(f"--duration must be in (0, 600] s, got {args.duration!r}")
+    horizon = min(spec_for(r).duration for r in robots)
+    if not (isinstance(args.duration, float) and 0 < args.duration <= horizon):
+        raise SweepError(
+            f"--duration must be in (0, {horizon:g}] s (the horizon the scenes are drawn and checked "
+            f"over; a shorter run cuts them), got {args.duration!r}"
+        )
+    if not (isinstance(args.worker_timeout, float) and args.worker_timeout > 0):
+        raise SweepError(f"--worker-timeout must be a positive number [s], got {args.worker_timeout!r}")
     if args.export:
         return _export(robots, args.duration, args.export)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
@@ -117,17 +150,25 @@ def run(args) -> int:
     if not methods:
         raise SweepError("--methods is empty")
     subsets = _counts(args.subset, "--subset", allow_zero=True)
+    if args.scheduler:
+        from distributed.comm import parse_address
+
+        try:
+            parse_address(args.scheduler)
+        except (ValueError, TypeError) as exc:
+            raise SweepError(f"--scheduler {args.scheduler!r}: not a Dask address ({exc})") from exc
     if args.workers < 1 or args.chunk < 1:
         raise SweepError(f"--workers and --chunk must be >= 1, got {args.workers} and {args.chunk}")
     from tqdm import tqdm
 
-    from rnnctl.sweep.runner import check_robots, plan, run_sweep
+    from rnnctl.sweep.runner import check_robots, plan, remaining, run_sweep
     from rnnctl.sweep.table import ResultsTable
 
     check_robots(robots)
 
     tasks = plan(robots, methods, args.duration, subsets)
     done = ResultsTable(args.out).finished()
+    already = len(tasks) - len(remaining(tasks, done))
     entry = {
         "when": time.strftime("%Y-%m-%d %H:%M:%S"),
         "command": "rnnctl " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["sweep"] else "rnnctl sweep",
@@ -135,10 +176,14 @@ def run(args) -> int:
         "scheduler": args.scheduler,
         "cpu": platform.processor() or platform.machine(),
     }
-    with tqdm(total=len(tasks), unit="run", desc="sweep", file=sys.stderr) as bar:
-        bar.update(sum(t.key in done for t in tasks))
+    started = time.perf_counter()
+    quiet = not sys.stderr.isatty()  # a bar on a terminal only: logs and pipes get the lines below
+    with tqdm(total=len(tasks), unit="run", desc="sweep", file=sys.stderr, disable=quiet) as bar:
+        bar.update(already)
         try:
-            stats = run_sweep(tasks, args.out, args.workers, args.scheduler, args.chunk, bar.update)
+            stats = run_sweep(
+                tasks, args.out, args.workers, args.scheduler, args.chunk, bar.update, args.worker_timeout
+            )
         except KeyboardInterrupt:
             ran = ResultsTable(args.out).rows().num_rows - len(done)
             _log(
@@ -148,7 +193,7 @@ def run(args) -> int:
                     "interrupted": True,
                     "planned": len(tasks),
                     "ran": ran,
-                    "wall_s": bar.format_dict["elapsed"],
+                    "wall_s": time.perf_counter() - started,
                 },
             )
             raise

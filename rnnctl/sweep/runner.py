@@ -8,28 +8,57 @@ in their environment before numba loads (:data:`WORKER_ENV` for the local cluste
 ``SingleThreaded`` worker plugin on any cluster), so N workers use N cores. The driver
 writes finished rows as chunk files (:class:`~rnnctl.sweep.table.ResultsTable`) every
 ``chunk`` rows and on Ctrl-C; a rerun skips the keys already written.
+
+No task raises: a scene that cannot be generated is an :class:`Unplaceable` value, which
+becomes one ``unplaceable`` row (method :data:`SCENE_ROW`) for the scene, and a method that
+fails is an ``error`` row. Rows do not depend on the machine's load: every run takes the
+``offline`` budget mode of :mod:`rnnctl.budget` (iteration caps; the ticks whose wall time
+went past the real-time budget are counted in ``over_budget_ticks``). If the cluster has
+had no worker for ``worker_timeout`` seconds, the sweep stops with a :class:`SweepError`
+(the rows finished until then are kept).
 """
 
 from __future__ import annotations
 
+import logging
 import os
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from rnnctl.budget import BUDGET_ENV, budget_mode_set
 from rnnctl.exceptions import RnnctlError
-from rnnctl.sweep.scenes import cached_robot, generate_scene, spec_for
+from rnnctl.sweep.scenes import SceneGenerationError, cached_robot, cut, generate_scene
 from rnnctl.sweep.table import ResultsTable, key_of
 
-#: Environment of every worker process: one numba thread, one BLAS/OpenMP thread.
-WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+#: Environment of every worker process: one numba thread, one BLAS/OpenMP thread, and the
+#: offline budget mode (:mod:`rnnctl.budget`) for anything a worker builds.
+WORKER_ENV = {
+    "NUMBA_NUM_THREADS": "1",
+    "OMP_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    BUDGET_ENV: "offline",
+}
+#: The ``method`` of a scene's own row (``status`` ``unplaceable``: no scene for that seed).
+SCENE_ROW = "(scene)"
+#: Seconds without any worker after which a sweep gives up (:func:`run_sweep`).
+WORKER_TIMEOUT = 60.0
 
 
 class SweepError(RnnctlError):
     """A sweep that cannot run as asked (bad counts, unknown robot, no cluster)."""
+
+
+@dataclass(frozen=True)
+class Unplaceable:
+    """The result of a scene task whose seed gave no valid scene (why, in ``message``)."""
+
+    robot: str
+    seed: int
+    message: str
 
 
 @dataclass(frozen=True)
@@ -47,8 +76,20 @@ class Task:
 
 
 def make_scene(robot: str, seed: int, duration: float):
-    """The scene of (robot, seed) with the sweep's duration (a task)."""
-    return generate_scene(robot, seed, replace(spec_for(robot), duration=duration))
+    """The scene of (robot, seed), cut to ``duration`` [s] (the scene does not depend on it).
+
+    Raises:
+        SceneGenerationError: No valid scene for this seed, or ``duration`` beyond the horizon.
+    """
+    return cut(generate_scene(robot, seed), duration)
+
+
+def scene_task(robot: str, seed: int, duration: float):
+    """:func:`make_scene` as a task that never raises: the scene, or :class:`Unplaceable`."""
+    try:
+        return make_scene(robot, seed, duration)
+    except SceneGenerationError as exc:
+        return Unplaceable(robot, seed, str(exc))
 
 
 def _base_row(task: Task) -> dict:
@@ -76,8 +117,50 @@ def error_row(task: Task, exc: BaseException, status: str = "error") -> dict:
     }
 
 
+def unplaceable_row(robot: str, seed: int, duration: float, message: str) -> dict:
+    """The one row of a scene that could not be generated (method :data:`SCENE_ROW`)."""
+    task = Task(SCENE_ROW, robot, seed, duration)
+    return {**_base_row(task), "status": "unplaceable", "error_type": "SceneGenerationError",
+            "error_message": message[:500], "finite": None}  # fmt: skip
+
+
+#: Metrics copied into a row (every one a field of :class:`~rnnctl.sim.metrics.Metrics`).
+ROW_METRICS = (
+    "safety_distance_m",
+    "min_clearance_m",
+    "min_clearance_time_s",
+    "tracking_error_steady_max_m",
+    "tracking_error_final_m",
+    "steady_after_s",
+    "infeasible_ticks",
+    "stopped_ticks",
+    "clipped_ticks",
+    "max_joint_limit_violation_rad",
+    "max_velocity_limit_violation_rad_s",
+    "ticks",
+    "control_dt_s",
+    "tick_time_median_us",
+    "tick_time_p99_us",
+    "wall_time_s",
+)
+#: Metrics of the whole-body core (per-tick unavoidable rows, self clearance), copied when the
+#: metrics have them (null otherwise): the ``unavoidable`` subset and the self-collision column.
+CORE_METRICS = ("unavoidable_ticks", "min_self_clearance_m")
+
+
 def run_method(task: Task, scenario) -> dict:
-    """Run ``task.method`` on ``scenario`` and return its row (a task; never raises)."""
+    """Run ``task.method`` on ``scenario`` and return its row (a task; never raises).
+
+    The run takes the offline budget mode (:mod:`rnnctl.budget`): the row is a function of
+    (method, scene) alone. ``scenario`` may be an :class:`Unplaceable` (then the row says so).
+    """
+    if isinstance(scenario, Unplaceable):
+        return unplaceable_row(task.robot, task.seed, task.duration, scenario.message)
+    with budget_mode_set("offline"):
+        return _run_method(task, scenario)
+
+
+def _run_method(task: Task, scenario) -> dict:
     from rnnctl.methods import PinkUnsupported, make_controller
     from rnnctl.sim.simulator import simulate
 
@@ -88,7 +171,9 @@ def run_method(task: Task, scenario) -> dict:
     try:
         robot = cached_robot(scenario.robot)
         controller = make_controller(task.method, scenario.control_problem(robot), scenario.control_dt)
-        result = simulate(scenario, controller=controller)
+        # The critical points are what the methods are compared on; the coal clearance of the
+        # meshes is not in Table 1, and measuring it every tick cost half of an rnn run.
+        result = simulate(scenario, controller=controller, geometry=False)
     except PinkUnsupported as exc:
         return {**error_row(task, exc, "skipped"), **facts}
     except Exception as exc:  # a failing run is a row, whatever it raised
@@ -96,25 +181,12 @@ def run_method(task: Task, scenario) -> dict:
     m, log = result.metrics, result.trajectory
     finite = all(np.all(np.isfinite(a)) for a in (log.q, log.qdot, log.clearance))
     row = {**_base_row(task), **facts, "status": "ok", "finite": bool(finite)}
-    for k in (
-        "safety_distance_m",
-        "min_clearance_m",
-        "min_clearance_time_s",
-        "tracking_error_steady_max_m",
-        "tracking_error_final_m",
-        "steady_after_s",
-        "infeasible_ticks",
-        "stopped_ticks",
-        "clipped_ticks",
-        "max_joint_limit_violation_rad",
-        "max_velocity_limit_violation_rad_s",
-        "ticks",
-        "control_dt_s",
-        "tick_time_median_us",
-        "tick_time_p99_us",
-        "wall_time_s",
-    ):
+    for k in ROW_METRICS:
         row[k] = m[k]
+    for k in CORE_METRICS:
+        row[k] = getattr(m, k, None)
+    budget = getattr(controller.solver, "time_limit", None)  # the QP solvers' real-time budget
+    row["over_budget_ticks"] = None if budget is None else int(np.sum(log.tick_time > budget))
     return row
 
 
@@ -194,8 +266,8 @@ def _client(workers: int, scheduler: str | None):
     if scheduler:
         try:
             client = Client(scheduler, timeout=10)
-        except (OSError, TimeoutError) as exc:
-            raise SweepError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from exc
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:
+            raise SweepError(f"--scheduler {scheduler!r}: no Dask scheduler reached there: {exc}") from exc
         return client, None
     cluster = LocalCluster(
         n_workers=workers,
@@ -204,8 +276,20 @@ def _client(workers: int, scheduler: str | None):
         env=dict(WORKER_ENV),
         host="127.0.0.1",  # scheduler, workers and dashboard on the loopback only
         dashboard_address="127.0.0.1:0",
+        silence_logs=logging.ERROR,
     )
     return Client(cluster), cluster
+
+
+def _scene_of(key: tuple) -> tuple:
+    """(robot, seed, duration) of a row key or task key."""
+    return key[1], key[2], key[3]
+
+
+def remaining(tasks: Iterable[Task], done: set[tuple]) -> list[Task]:
+    """The tasks whose key is not in ``done`` and whose scene has no ``unplaceable`` row there."""
+    lost = {_scene_of(k) for k in done if k[0] == SCENE_ROW}  # seeds that gave no scene
+    return [t for t in tasks if t.key not in done and _scene_of(t.key) not in lost]
 
 
 def run_sweep(
@@ -215,70 +299,107 @@ def run_sweep(
     scheduler: str | None = None,
     chunk: int = 50,
     progress: Callable[[int], None] | None = None,
+    worker_timeout: float = WORKER_TIMEOUT,
 ) -> dict:
     """Run the tasks not yet in ``out``'s table on a Dask cluster, appending their rows.
+
+    A scene that cannot be generated gets one ``unplaceable`` row, and its methods' tasks
+    count as done (a rerun skips them too).
+
+    Raises:
+        SweepError: Another sweep holds ``out``; the scheduler cannot be reached; the cluster
+            had no worker for ``worker_timeout`` seconds (the rows finished so far are kept).
 
     Returns:
         ``{"planned", "skipped", "ran", "wall_s"}``: tasks asked, already done, run now, and
         the wall time of the run [s].
     """
-    from dask.distributed import as_completed
+    from dask.distributed import wait
 
     check_robots({t.robot for t in tasks})
     table = ResultsTable(out)
     lock = _lock(Path(out))
-    done = table.finished()
-    todo = [t for t in tasks if t.key not in done]
+    todo = remaining(tasks, table.finished())
     stats = {"planned": len(tasks), "skipped": len(tasks) - len(todo), "ran": 0, "wall_s": 0.0}
     if not todo:
         lock.close()
         return stats
     start = time.perf_counter()
-    client, cluster = _client(workers, scheduler)
+    try:
+        client, cluster = _client(workers, scheduler)
+    except BaseException:
+        lock.close()
+        raise
     buffer: list[dict] = []
     window = max(32, 16 * max(workers, len(client.nthreads())))  # tasks in flight at once
     scenes: dict[tuple, object] = {}
     users: dict[tuple, int] = {}
     futures: dict[object, tuple] = {}
+    unplaced: set[tuple] = set()  # scenes whose unplaceable row is written
     pending = iter(enumerate(todo))
 
-    def submit_next(queue) -> None:
+    def submit_next() -> None:
         item = next(pending, None)
         if item is None:
             return
         i, task = item
         sid = (task.robot, task.seed, task.duration)
         if sid not in scenes:
-            scenes[sid] = client.submit(make_scene, *sid, key=f"scene-{task.robot}-{task.seed}-{i}")
+            scenes[sid] = client.submit(scene_task, *sid, key=f"scene-{task.robot}-{task.seed}-{i}")
             users[sid] = 0
         users[sid] += 1
         fut = client.submit(run_method, task, scenes[sid], key=f"run-{task.method}-{task.robot}-{i}")
         futures[fut] = (task, sid)
-        queue.add(fut)
 
+    def take(fut) -> None:
+        task, sid = futures.pop(fut)
+        try:
+            row = fut.result()
+        except Exception as exc:  # a worker died under the task (KilledWorker), a lost connection
+            row = {**error_row(task, exc), "numba_threads": None, "worker": "driver"}
+        if row["status"] == "unplaceable":
+            row = None if sid in unplaced else row
+            unplaced.add(sid)
+        else:
+            assert key_of(row) == task.key
+        if row is not None:
+            buffer.append(row)
+        users[sid] -= 1
+        if not users[sid]:
+            del scenes[sid], users[sid]  # release the scene's data on the cluster
+        submit_next()
+
+    idle_since = None
     try:
         client.register_plugin(_single_threaded_plugin())
-        queue = as_completed()
         for _ in range(window):
-            submit_next(queue)
-        for fut in queue:
-            task, sid = futures.pop(fut)
+            submit_next()
+        while futures:
             try:
-                row = fut.result()
-            except Exception as exc:  # the scene could not be made, or a worker died
-                row = {**error_row(task, exc), "numba_threads": None, "worker": "driver"}
-            assert key_of(row) == task.key
-            buffer.append(row)
-            users[sid] -= 1
-            if not users[sid]:
-                del scenes[sid], users[sid]  # release the scene's data on the cluster
-            submit_next(queue)
+                finished, _ = wait(list(futures), timeout=1.0, return_when="FIRST_COMPLETED")
+            except TimeoutError:
+                finished = ()
+            if not finished:
+                if client.nthreads():
+                    idle_since = None
+                elif idle_since is None:
+                    idle_since = time.monotonic()
+                elif time.monotonic() - idle_since > worker_timeout:
+                    where = scheduler or "the local cluster"
+                    raise SweepError(
+                        f"no Dask worker at {where} for {worker_timeout:g} s (they died, or none joined): "
+                        f"stopped with {len(futures)} runs unfinished; the finished rows are kept, rerun "
+                        "the same command to resume"
+                    )
+                continue
+            for fut in finished:
+                take(fut)
+                if progress is not None:
+                    progress(1)
             if len(buffer) >= chunk:
                 table.append(buffer)
                 stats["ran"] += len(buffer)
                 buffer = []
-            if progress is not None:
-                progress(1)
     finally:
         table.append(buffer)  # on success, Ctrl-C or an error: keep what finished, first
         stats["ran"] += len(buffer)

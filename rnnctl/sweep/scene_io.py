@@ -6,12 +6,11 @@ Floats are written with ``repr`` (shortest round-trip form), so a scene read bac
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from rnnctl.atomic import atomic_write
 from rnnctl.exceptions import InvalidInput
 from rnnctl.obstacles.cylinder import Cylinder
 from rnnctl.obstacles.point_set import PointSet
@@ -97,10 +96,4 @@ def scenario_to_toml(scenario: Scenario) -> str:
 
 def write_scene(scenario: Scenario, path: str | Path) -> Path:
     """Write the scenario file of ``scenario`` to ``path`` atomically; return the path."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        f.write(scenario_to_toml(scenario))
-    os.replace(tmp, path)
-    return path
+    return atomic_write(path, scenario_to_toml(scenario))  # normal file modes (umask)

@@ -16,8 +16,14 @@ same :class:`~rnnctl.scenario.Scenario`):
    robot whose critical points have radius 0, below ``contact``), so the path without
    avoidance collides. An obstacle is redrawn if the start is not clear (clearance at
    t = 0 below d + ``start_margin``), if it comes within d + ``path_margin`` of the task
-   path x_d(t) (avoidance would be infeasible), or within d + ``start_margin`` of a
-   critical point that cannot move (e.g. on the shoulder axis).
+   path x_d(t) (avoidance would be infeasible), or if at any time of the run it comes
+   within d + ``immovable_margin`` of a part of the robot that cannot move
+   (:func:`immovable_parts`: critical points whose Jacobian is identically zero, the
+   first joint's origin — the planar arm's base point —, and the collision geometry fixed
+   to the base, by coal on its convex hull). Every check samples the run every 10 ms.
+
+A scene is a function of (robot, seed) alone: it is drawn and checked over the spec's
+``duration`` (5 s, the horizon), and a shorter run only cuts it (:func:`cut`).
 
 :data:`SPECS` holds the settings per robot; any other robot name gets :func:`spec_for`'s
 3-D default, so new arms plug in by name (``load_robot(name)`` must know them).
@@ -61,6 +67,8 @@ class SceneSpec:
         joint_margin: Distance of q0 from the joint limits [rad].
         track_tolerance: Largest no-avoidance tracking error after ``steady_after``.
         start_margin, path_margin: Clearances demanded beyond d at t = 0 and from the path.
+        immovable_margin: Clearance demanded beyond d, at every time, from the parts of the
+            robot that cannot move (:func:`immovable_parts`).
         contact: Clearance below which a robot whose critical points have radius 0 touches.
         attempts: Scenes tried before :class:`SceneGenerationError`.
     """
@@ -79,6 +87,7 @@ class SceneSpec:
     track_tolerance: float = 1e-3
     start_margin: float = 0.02
     path_margin: float = 0.1
+    immovable_margin: float = 0.02
     contact: float = 0.0
     attempts: int = 60
 
@@ -102,6 +111,98 @@ def spec_for(robot: str) -> SceneSpec:
 def cached_robot(name: str):
     """One loaded robot per process and name (loading parses the URDF)."""
     return load_robot(name)
+
+
+@dataclass(frozen=True)
+class ImmovableParts:
+    """The parts of a robot that no joint velocity moves, in the task space.
+
+    Attributes:
+        names: One name per point (a critical point's, or ``base:<joint>``).
+        points: Their positions, shape (k, m) [m] (m = the task-space dimension).
+        radii: Their radii, shape (k,) [m].
+        geometries: (name, coal geometry, placement ``pinocchio.SE3``) of the collision
+            geometry fixed to the base, meshes as their convex hulls (3-D robots only).
+    """
+
+    names: tuple[str, ...]
+    points: np.ndarray
+    radii: np.ndarray
+    geometries: tuple
+
+
+@lru_cache(maxsize=16)
+def immovable_parts(robot_name: str) -> ImmovableParts:
+    """What of ``robot_name`` cannot move: critical points whose Jacobian is identically zero
+    (zero at three random configurations, :func:`rnnctl.methods.pink_.moving_points`), the
+    first joint's origin (fixed to the base whatever q: the planar arm's base point), and
+    the collision geometry whose parent joint is the universe."""
+    import coal
+
+    from rnnctl.methods.pink_ import moving_points
+
+    robot = cached_robot(robot_name)
+    axes = list(robot.task_axes)
+    kin = robot.kinematics(robot.home)
+    moving = {cp.name for cp in moving_points(robot)}
+    fixed = [i for i, cp in enumerate(robot.critical_points) if cp.name not in moving]
+    names = [robot.critical_points[i].name for i in fixed]
+    points = [kin.points[i] for i in fixed]
+    radii = [float(robot.radii[i]) for i in fixed]
+    robot.compute(robot.home)
+    first = next(j for j in range(1, robot.model.njoints) if robot.model.joints[j].nv > 0)
+    names.append(f"base:{robot.model.names[first]}")
+    points.append(np.asarray(robot.data.oMi[first].translation)[axes])
+    radii.append(0.0)
+    geometries = []
+    if robot.collision_model is not None and len(axes) == 3:
+        for go in robot.collision_model.geometryObjects:
+            if go.parentJoint != 0:
+                continue
+            geometry = go.geometry
+            if isinstance(geometry, coal.BVHModelBase):
+                geometry.buildConvexRepresentation(False)
+                geometry = geometry.convex  # a lower bound of the mesh distance
+            geometries.append((go.name, geometry, go.placement))
+    return ImmovableParts(tuple(names), np.array(points, dtype=float), np.array(radii), tuple(geometries))
+
+
+def _immovable_clearance(obstacle, parts: ImmovableParts, times: np.ndarray) -> float:
+    """min over ``times`` of the clearance between ``obstacle`` and the immovable parts [m]."""
+    import coal
+
+    from rnnctl.obstacles.obstacle import placement
+
+    worst = np.inf
+    if parts.points.size:
+        worst = _min_clearance(obstacle, np.broadcast_to(parts.points, (times.size, *parts.points.shape)),
+                               times, parts.radii)  # fmt: skip
+    if parts.geometries:
+        request, result = coal.DistanceRequest(), coal.DistanceResult()
+        prims = obstacle.primitives()
+        shapes = obstacle.coal_geometries()
+        for t in times:
+            centers = obstacle.reference_points(float(t))
+            for j, shape in enumerate(shapes):
+                where = placement(prims[j], centers[j])
+                for _, geometry, at in parts.geometries:
+                    result.clear()
+                    worst = min(worst, coal.distance(geometry, at, shape, where, request, result))
+    return worst
+
+
+def cut(scene: Scenario, duration: float) -> Scenario:
+    """``scene`` run for ``duration`` [s] instead of its whole horizon (the same scene, shorter).
+
+    Raises:
+        SceneGenerationError: ``duration`` is not in (0, the scene's horizon].
+    """
+    if not (0 < duration <= scene.duration):
+        raise SceneGenerationError(
+            f"a {scene.name} run must last (0, {scene.duration:g}] s (the horizon its scene was checked "
+            f"over), got {duration!r}"
+        )
+    return scene if duration == scene.duration else replace(scene, duration=float(duration))
 
 
 def scene_rng(robot: str, seed: int) -> np.random.Generator:
@@ -154,7 +255,7 @@ def _free_run(scenario: Scenario):
 
     robot = cached_robot(scenario.robot)
     problem = scenario.control_problem(robot)
-    result = simulate(scenario, controller=Controller(problem, "rnn", scenario.control_dt))
+    result = simulate(scenario, controller=Controller(problem, "rnn", scenario.control_dt), geometry=False)
     return result.trajectory, result.metrics
 
 
@@ -190,7 +291,7 @@ def _min_clearance(obstacle, points: np.ndarray, times: np.ndarray, radii: np.nd
     return worst
 
 
-def _place(rng, spec, robot, log, cps, movable, fixed, xd, every, moving) -> object | None:
+def _place(rng, spec, robot, log, cps, movable, parts, xd, every, moving) -> object | None:
     """One obstacle that collides with the free run and passes the checks, or None."""
     ticks = log.t.shape[0]
     d = spec.safety_distance
@@ -206,16 +307,15 @@ def _place(rng, spec, robot, log, cps, movable, fixed, xd, every, moving) -> obj
             continue
         if _min_clearance(ob, xd[::every, None, :], times, np.zeros(1)) < d + spec.path_margin:
             continue
-        if fixed.size and _min_clearance(ob, cps[::every][:, fixed], times, robot.radii[fixed]) < (
-            d + spec.start_margin
-        ):
+        if _immovable_clearance(ob, parts, times) < d + spec.immovable_margin:
             continue
         return ob
     return None
 
 
 def generate_scene(robot_name: str, seed: int, spec: SceneSpec | None = None) -> Scenario:
-    """The scene of (``robot_name``, ``seed``); see the module docstring for the recipe.
+    """The scene of (``robot_name``, ``seed``) over the spec's horizon ``spec.duration``; see
+    the module docstring for the recipe (:func:`cut` shortens it).
 
     Raises:
         SceneGenerationError: No valid scene within ``spec.attempts`` tries.
@@ -223,6 +323,7 @@ def generate_scene(robot_name: str, seed: int, spec: SceneSpec | None = None) ->
     """
     spec = spec or spec_for(robot_name)
     robot = cached_robot(robot_name)
+    parts = immovable_parts(robot_name)
     rng = scene_rng(robot_name, seed)
     lo = np.where(robot.bounded, robot.q_min + spec.joint_margin, -np.pi)
     hi = np.where(robot.bounded, robot.q_max - spec.joint_margin, np.pi)
@@ -238,11 +339,11 @@ def generate_scene(robot_name: str, seed: int, spec: SceneSpec | None = None) ->
             continue
         cps = log.critical_points
         spread = np.ptp(cps, axis=0).max(axis=1)
-        movable, fixed = np.flatnonzero(spread > 0.01), np.flatnonzero(spread <= 1e-6)
+        movable = np.flatnonzero(spread > 0.01)
         every = max(1, int(round(0.01 / spec.control_dt)))
         obstacles = []
         for _ in range(int(rng.integers(1, 3))):
-            ob = _place(rng, spec, robot, log, cps, movable, fixed, log.xd, every, moving)
+            ob = _place(rng, spec, robot, log, cps, movable, parts, log.xd, every, moving)
             if ob is None:
                 break
             obstacles.append(ob)

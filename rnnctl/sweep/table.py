@@ -30,7 +30,7 @@ SCHEMA = pa.schema(
         ("scene", pa.string()),
         ("dynamic", pa.bool_()),
         ("obstacles", pa.string()),
-        ("status", pa.string()),  # ok | error | skipped
+        ("status", pa.string()),  # ok | error | skipped | unplaceable (method "(scene)": no scene)
         ("error_type", pa.string()),
         ("error_message", pa.string()),
         ("finite", pa.bool_()),  # every logged q, θ̇ and clearance finite
@@ -50,12 +50,17 @@ SCHEMA = pa.schema(
         ("tick_time_median_us", pa.float64()),
         ("tick_time_p99_us", pa.float64()),
         ("wall_time_s", pa.float64()),
+        ("unavoidable_ticks", pa.int64()),  # ticks with a row no θ̇ in the box meets (whole-body core)
+        ("min_self_clearance_m", pa.float64()),  # self-collision column (whole-body core)
+        ("over_budget_ticks", pa.int64()),  # ticks whose wall time exceeded the real-time budget
         ("numba_threads", pa.int64()),
         ("worker", pa.string()),
     ]
 )
 #: Columns that measure the machine, not the controller (they differ run to run).
-TIMING = ("tick_time_median_us", "tick_time_p99_us", "wall_time_s", "worker", "numba_threads")
+TIMING = (
+    "tick_time_median_us", "tick_time_p99_us", "wall_time_s", "over_budget_ticks", "worker", "numba_threads",
+)  # fmt: skip
 
 
 def key_of(row) -> tuple:
