@@ -67,6 +67,9 @@ def main(argv: list[str] | None = None) -> int:
         help="also run each scenario without the obstacle rows (rnn only)",
     )
     args = parser.parse_args(argv)
+    from rnnctl.budget import set_budget_mode
+
+    set_budget_mode("offline")  # the demo's figures do not depend on the machine's load
     out = Path(args.out)
     rows = []
     try:

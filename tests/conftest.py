@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import os
 import signal
 
 import pytest
+
+# Tests run with load-independent QP budgets (iteration caps, rnnctl.budget's offline mode),
+# inherited by the subprocesses they start; a test of the real-time mode sets it itself.
+os.environ.setdefault("RNNCTL_BUDGET", "offline")
 
 
 @pytest.fixture(autouse=True, scope="session")
