@@ -14,7 +14,8 @@ of two modes:
   told to stop. What a tick returns then depends on how fast the machine was.
 - ``offline`` (``rnnctl simulate``, ``rnnctl sweep``, ``rnnctl bench``, ``make demo``, the
   test suite): the same budget is turned into fixed iteration caps (ProxQP's outer
-  iterations from the budget and a fixed cost per iteration, :data:`~rnnctl.solvers.proxqp_.OUTER_COST`;
+  iterations from the budget and a fixed cost per iteration,
+  :data:`~rnnctl.solvers.proxqp_.OFFLINE_OUTER_COST`;
   OSQP, DAQP and the qpsolvers backends keep their own caps) and the clock never fails a
   solve, so a rerun gives the same trajectory, bit for bit, however loaded the machine is.
   Ticks whose wall time exceeded the budget are counted where rows are written

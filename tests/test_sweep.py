@@ -245,6 +245,14 @@ def test_the_generator_rejects_an_obstacle_that_later_passes_an_immovable_part()
     start = _immovable_clearance(ball, parts, np.array([0.0]))
     whole = _immovable_clearance(ball, parts, np.arange(0.0, spec.duration + 1e-9, 0.01))
     assert start > spec.safety_distance + spec.start_margin > whole
+    from rnnctl.obstacles.point_set import PointSet
+
+    base = immovable_parts("planar4")  # the planar arm's base point (joint 1's origin)
+    assert base.names == ("base:joint1",) and np.allclose(base.points, 0.0)
+    point = PointSet([[0.4, 0.05]], velocity=[-0.1, 0.0])  # passes 5 cm from the base at t = 4 s
+    assert _immovable_clearance(point, base, np.array([0.0])) > 0.3
+    later = _immovable_clearance(point, base, np.arange(0.0, 5.0 + 1e-9, 0.01))
+    assert later == pytest.approx(0.05, abs=1e-9)
     # Panda seed 70's cylinder used to end inside the base column (issue 16); its scene now
     # keeps every obstacle d + 2 cm from the immovable parts over the whole horizon.
     scene = generate_scene("panda", 70)
@@ -348,7 +356,7 @@ def test_report_without_the_exact_qp_says_so_and_pools_clearance_minus_d(tmp_pat
     rows += [_row("rnn", "iiwa14", s, safety_distance_m=0.05, min_clearance_m=0.05) for s in range(3)]
     rows += [_row("pink", "iiwa14", s, safety_distance_m=0.05, min_clearance_m=0.06) for s in range(3)]
     report = _report_rows(tmp_path, rows)
-    head = report.split("## Avoidable scenes")[1].split("##")[0]
+    head = report.split("(the headline)")[1].split("##")[0]
     assert "| rnn | 6 | 100.0% | 0.0% [0.0–39.0] | 0.0% [0.0–39.0] | 0.0000 / 0.0000 |" in head
     assert "| pink | 3 | 100.0% | 0.0% [0.0–56.1] | 0.0% [0.0–56.1] | 0.0100 / 0.0100 |" in head
     feasible = report.split("## Scenes where QP (11) is feasible")[1].split("##")[0]
@@ -376,21 +384,22 @@ def test_pink_and_neo_run_on_one_exported_scene(tmp_path, capsys):
 
 
 def test_the_same_proxqp_scene_twice_under_load_gives_identical_rows(tmp_path):
-    """Offline budgets are iteration caps: a tick budget so tight that, as a clock, it would
-    stop ticks at random (0.2 ms of CPU) gives the same rows however busy the machine is."""
+    """Offline budgets are iteration caps: multi-obstacle's softened ticks (every tick of its
+    first second) give the same rows however busy the machine is. (With the real-time budget
+    the same two runs differed here: 1–7 ticks stopped at random beside a busy process.)"""
     from rnnctl.budget import budget_mode_set
     from rnnctl.solvers import SolverSpec
 
-    sc = load_scenario("multi-obstacle").with_overrides(duration=0.6)
+    sc = load_scenario("multi-obstacle").with_overrides(duration=1.0)
     busy = subprocess.Popen([sys.executable, "-c", "while True: pass"])
     try:
         with budget_mode_set("offline"):
-            runs = [simulate(sc, SolverSpec("proxqp", time_limit=2e-4), geometry=False) for _ in range(2)]
+            runs = [simulate(sc, SolverSpec("proxqp"), geometry=False) for _ in range(2)]
     finally:
         busy.kill()
         busy.wait()
     a, b = (r.trajectory for r in runs)
-    assert a.stopped.any() or a.infeasible.any()  # the budget does bind
+    assert a.infeasible.all() and not a.stopped.any()  # the softened QP solved within its caps
     for name in ("q", "qdot", "clearance", "lambda1", "lambda2", "infeasible", "stopped"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
     assert runs[0].metrics.min_clearance_m == runs[1].metrics.min_clearance_m

@@ -26,11 +26,15 @@ INNER_ITERATIONS = 100
 #: solve of a feasible QP converges in a few; of an infeasible one it may run out without a
 #: verdict, and the softened QP is solved instead.
 OUTER_ITERATIONS = {"hard": 100, "hard-cold": 30, "soft": 300}
-#: First estimate of the cost of an outer iteration [s], refined by every solve in the
-#: realtime budget mode; in the offline mode (:mod:`rnnctl.budget`) the fixed cost that turns
-#: a solve's allowance into its outer-iteration cap (4 ms → 40), so that the cap does not
-#: depend on how fast the machine was.
+#: First estimate of the cost of an outer iteration [s], refined by every solve (realtime
+#: budget mode).
 OUTER_COST = 1e-4
+#: The fixed cost of an outer iteration that turns a solve's allowance into its cap in the
+#: offline budget mode (:mod:`rnnctl.budget`), so that the cap does not depend on how fast
+#: the machine was [s]: measured means 1.4e-5 (softened QP), 1.8e-5 (cold) and 6.4e-5 (warm
+#: hard QP) on multi-obstacle on the shared machine at load ~10; with the default budget
+#: (4 ms) the caps of :data:`OUTER_ITERATIONS` then bind.
+OFFLINE_OUTER_COST = 1e-5
 
 
 class _ProxQPWorkspace(Workspace):
@@ -79,7 +83,7 @@ class _ProxQPWorkspace(Workspace):
             self.initialised = True
         else:
             self.qp.update(None, g, A, b, C, lo, up, lb, ub)
-        outer = self.time_limit / (OUTER_COST if self.offline else self.outer_cost)
+        outer = self.time_limit / (OFFLINE_OUTER_COST if self.offline else self.outer_cost)
         self.qp.settings.max_iter = int(min(max(outer, 1.0), self.max_outer))
         start = clock()
         self.qp.solve()

@@ -324,6 +324,8 @@ def _scenes_line(cols, masks) -> str:
         else "unavoidable ones not known (no row carries `unavoidable_ticks`: the controller that ran "
         "them does not flag unavoidable rows)"
     )
+    if ref is None:
+        return f"{planned} scenes: {flag}, {unplaced} unplaceable."
     avoidable = _scene_count(cols, masks["avoidable"])
     return f"{planned} scenes: {avoidable} avoidable, {flag}, {unplaced} unplaceable."
 
@@ -333,7 +335,9 @@ def render(cols, figures: list[str]) -> tuple[str, str]:
     masks = subsets(cols)
     parts = ["# Table 1, measured (`rnnctl sweep --report`)", "", __doc__.split("\n\n", 1)[1], ""]
     parts += [_scenes_line(cols, masks), ""]
-    parts += ["## Avoidable scenes (the headline)", "", table(cols, masks["avoidable"]), ""]
+    known = reference_method(cols) is not None
+    title = "Avoidable scenes" if known else "All scenes (no row flags unavoidable ones)"
+    parts += [f"## {title} (the headline)", "", table(cols, masks["avoidable"]), ""]
     parts += ["## Scenes where QP (11) is feasible at every tick", ""]
     if "feasible" in masks:
         parts += [

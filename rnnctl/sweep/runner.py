@@ -403,6 +403,8 @@ def run_sweep(
     finally:
         table.append(buffer)  # on success, Ctrl-C or an error: keep what finished, first
         stats["ran"] += len(buffer)
+        if futures:  # stopped early: nothing left for the scheduler to hold, the close is quick
+            client.cancel([*futures, *scenes.values()], force=True)
         futures.clear()
         scenes.clear()
         client.close(timeout=10)
