@@ -32,9 +32,9 @@ BIN = Path(sys.executable).parent / "rnnctl"
 
 @pytest.mark.parametrize("robot", ["planar4", "iiwa14", "panda"])
 def test_scenes_are_reproducible_collide_without_avoidance_and_are_scenario_files(robot, tmp_path, capsys):
-    scene = make_scene(robot, 3, 2.0)
-    assert scenario_to_toml(scene) == scenario_to_toml(make_scene(robot, 3, 2.0))
-    assert scenario_to_toml(scene) != scenario_to_toml(make_scene(robot, 4, 2.0))
+    scene = make_scene(robot, 3, 5.0)  # the whole horizon: the free run collides within it
+    assert scenario_to_toml(scene) == scenario_to_toml(make_scene(robot, 3, 5.0))
+    assert scenario_to_toml(scene) != scenario_to_toml(make_scene(robot, 4, 5.0))
     spec, rob = spec_for(robot), cached_robot(robot)
     kin = rob.kinematics(rob.configuration(scene.q0))
     np.testing.assert_allclose(kin.x, scene.target.position(0.0), atol=1e-12)  # q0 is IK at the path start
