@@ -14,7 +14,7 @@ $(BIN)/python:
 # Then compile numba's kernels once into the installed package's cache (rnnctl.warmup), so
 # that a user's first tick loads them instead of compiling for seconds.
 install: $(BIN)/python
-	$(BIN)/python -m pip install -q '.[test,extra-solvers,sweep,qpbenchmark,live]'
+	$(BIN)/python -m pip install -q '.[test,extra-solvers,sweep,qpbenchmark,live,peers]'
 	$(BIN)/python -m rnnctl.warmup
 
 demo: install

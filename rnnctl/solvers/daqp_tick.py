@@ -275,7 +275,8 @@ class DAQPTick:
         wall = time.perf_counter()
         x, lam, flag, iterations = hard.solve(changed, not s.last_feasible)
         # CPU time ≤ wall time: the thread's CPU clock is read only if the wall clock is past the budget.
-        in_time = time.perf_counter() - wall <= s.time_limit or clock() - begin <= s.time_limit
+        # Offline (rnnctl.budget): the clock never fails a solve, DAQP's own caps hold.
+        in_time = s.offline or time.perf_counter() - wall <= s.time_limit or clock() - begin <= s.time_limit
         if x is not None and flag > 0 and in_time:
             res, change = check_into(hard.flat, self.n, self.mi, self.me, x, self.out)
             if res <= s.feasibility_tolerance:
@@ -297,7 +298,7 @@ class DAQPTick:
         if first:  # set-up outside the budget
             begin += end - before
         s.last_feasible = False
-        if x is None or flag <= 0 or end - begin > s.time_limit:
+        if x is None or flag <= 0 or (end - begin > s.time_limit and not s.offline):
             self.last = (None, None, flag, iterations, True)
             return -1.0, iterations
         self.last = (x, lam, flag, iterations, True)
