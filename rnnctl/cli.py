@@ -127,6 +127,15 @@ def _summary(m) -> str:
             f"{m.max_joint_limit_violation_rad:.1e} rad, velocity violation "
             f"{m.max_velocity_limit_violation_rad_s:.1e} rad/s",
         ]
+        + (
+            [
+                f"  reach: {m.reach_outcome}"
+                + (f" at t = {m.time_to_reach_s:.3f} s" if m.time_to_reach_s is not None else "")
+                + (f", planning {m.planning_time_s:.2f} s" if m.planning_time_s is not None else "")
+            ]
+            if m.reach_outcome is not None
+            else []
+        )
     )
 
 
@@ -214,6 +223,7 @@ def progress_bar(label: str, quiet: bool = False, stream=None) -> _ProgressBar |
 COMMANDS_WITH_EXTRAS = (
     ("bench", "rnnctl.bench.cli", "extra-solvers", "compare the RNN with QP solvers on the same QPs (11)"),
     ("sweep", "rnnctl.sweep.cli", "sweep", "methods x random scenes on Dask: the quantitative Table 1"),
+    ("reach", "rnnctl.reach.cli", "sweep", "reaching in clutter: methods x seeded cuboid problems on Dask"),
 )
 
 

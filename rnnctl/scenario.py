@@ -32,6 +32,7 @@ from rnnctl.qp.class_k import ClassK
 from rnnctl.qp.problem import ControlParameters, ControlProblem, Posture
 from rnnctl.qp.targets import Circle, FixedPoint, Target
 from rnnctl.qp.targets import Path as PathTarget
+from rnnctl.reach.spec import ReachSpec, read_reach
 from rnnctl.reader import REQUIRED as _REQUIRED
 from rnnctl.reader import TableReader, is_finite
 from rnnctl.robot.loading import load_robot
@@ -200,6 +201,7 @@ class Scenario:
         task: ``"position"`` (the robot's task axes) or ``"pose"`` (6-D; the target has an
             orientation).
         posture: Optional posture objective (``[posture]``).
+        reach: Optional reach (``[reach]``: goal tolerances, time limit, guide; :mod:`rnnctl.reach`).
     """
 
     name: str
@@ -217,6 +219,7 @@ class Scenario:
     rnn_overrides: dict = field(default_factory=dict)
     task: str = "position"
     posture: Posture | None = None
+    reach: ReachSpec | None = None
 
     def __post_init__(self) -> None:
         """Refuse a run shorter than one control period (it would be a single tick)."""
@@ -339,8 +342,11 @@ class Scenario:
         else:
             self._check_fits(robot)
         try:
+            posture = self.posture
+            if self.reach is not None:  # a guided reach steers the posture along its path
+                posture = self.reach.posture(posture, robot.n, robot.joint_angles(robot.configuration(self.q0)))
             problem = ControlProblem(
-                robot, self.obstacles, self.target, self.parameters, task=self.task, posture=self.posture
+                robot, self.obstacles, self.target, self.parameters, task=self.task, posture=posture
             )
         except RnnctlError as exc:
             raise ScenarioError(self.source, str(exc)) from exc
@@ -536,6 +542,7 @@ def parse_scenario(data: Mapping[str, Any], source: str) -> Scenario:
     task = _task(r.sub("task"))
     target = _target(r.sub("target"), task)
     posture = _posture(r.sub("posture"))
+    reach, duration = read_reach(r, target, duration)
 
     obstacles: list[Obstacle] = []
     for i, o in enumerate(r.tables("obstacles")):
@@ -564,6 +571,7 @@ def parse_scenario(data: Mapping[str, Any], source: str) -> Scenario:
         overrides,
         task,
         posture,
+        reach,
     )
 
 

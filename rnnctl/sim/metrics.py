@@ -44,6 +44,10 @@ class Metrics:
             (numba compilation or cache loading).
         tick_time_median_us, tick_time_p99_us: Per tick (kinematics + QP + solver).
         solver_settings: The settings that ran.
+        reach_outcome: A reach's outcome (``success``, ``collision``, ``stuck``, ``timeout``;
+            None: not a reach), :mod:`rnnctl.reach`.
+        time_to_reach_s: When it succeeded (None otherwise). planning_time_s: Wall time of
+            its guide's plans (None: no guide). reach: Its details (guide, plans, errors).
     """
 
     scenario: str
@@ -73,6 +77,10 @@ class Metrics:
     tick_time_median_us: float
     tick_time_p99_us: float
     solver_settings: dict = field(default_factory=dict)
+    reach_outcome: str | None = None
+    time_to_reach_s: float | None = None
+    planning_time_s: float | None = None
+    reach: dict | None = None
 
     def __getitem__(self, key: str):
         """``metrics["key"]``: the field of that name (as the dict of earlier versions)."""

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -104,6 +104,10 @@ class Trajectory:
             "geometry_clearance": (T if geometry else 0,),
         }
 
+    def head(self, ticks: int) -> Trajectory:
+        """The first ``ticks`` ticks (a run that ended early, e.g. a reach at its outcome)."""
+        return Trajectory(**{k: (v[:ticks] if v.shape[0] == self.t.shape[0] else v) for k, v in self.arrays().items()})
+
     def arrays(self) -> dict[str, np.ndarray]:
         """The fields as a name → array mapping (for ``trajectory.npz``)."""
         return {f.name: getattr(self, f.name) for f in fields(self)}
@@ -129,6 +133,7 @@ def simulate(
     progress: Callable[[int, int], None] | None = None,
     controller: Controller | None = None,
     geometry: bool | None = None,
+    monitor=None,
 ) -> SimulationResult:
     """Run ``scenario`` in closed loop and return the logged trajectory and metrics.
 
@@ -141,7 +146,11 @@ def simulate(
         progress: Called as ``progress(tick, ticks)`` every 1000 ticks and at the end.
         controller: Run this controller instead (its problem must be the scenario's).
         geometry: Measure the clearance of the robot's collision geometry every tick
-            (coal); None: when the robot has collision geometry and the obstacles are shapes.
+            (coal); None: when the robot has collision geometry and the obstacles are shapes;
+            or a meter (``distance(q, t)``) to call instead.
+        monitor: Called around every tick (``before(t, q)``, ``after(k, t, q, log)`` → end the
+            run; ``metrics()`` → entries added to the metrics); None: a
+            :class:`~rnnctl.reach.monitor.ReachMonitor` if the scenario has ``[reach]``.
     """
     if controller is None:
         robot = scenario.load_robot()
@@ -151,13 +160,23 @@ def simulate(
     problem, robot = controller.problem, controller.robot
     dt = controller.control_dt
     ticks = scenario.ticks(dt)
+    if monitor is None and getattr(scenario, "reach", None) is not None:
+        from rnnctl.reach.monitor import ReachMonitor
+
+        monitor = ReachMonitor(scenario, controller)
+    if monitor is not None and geometry is None:
+        geometry = getattr(monitor, "meter", None) or None
     meter = _geometry_meter(controller, geometry)
     log = Trajectory.allocate(ticks, dt, controller, meter is not None)
     q0 = robot.configuration(scenario.q0, "q0")
     compile_time = _warm_up(controller, q0)
-    _run(controller, q0, log, meter, progress)
+    ran = _run(controller, q0, log, meter, progress, monitor)
+    if ran < ticks:
+        log = log.head(ran)
     wall = float(log.tick_time.sum())
     metrics = compute_metrics(scenario.name, controller, log, scenario.steady_after, wall, compile_time)
+    if monitor is not None:
+        metrics = replace(metrics, **monitor.metrics())
     return SimulationResult(scenario, robot, controller.solver, log, metrics, wall, controller)
 
 
@@ -169,15 +188,18 @@ def _warm_up(controller: Controller, q0: np.ndarray) -> float:
     return time.perf_counter() - start
 
 
-def _geometry_meter(controller: Controller, geometry: bool | None):
+def _geometry_meter(controller: Controller, geometry):
     if geometry is False:
         return None
+    if hasattr(geometry, "distance"):
+        return geometry
     from rnnctl.sim.geometry import GeometryMeter
 
     return GeometryMeter.for_controller(controller, required=bool(geometry))
 
 
-def _run(controller: Controller, q: np.ndarray, log: Trajectory, meter, progress) -> None:
+def _run(controller: Controller, q: np.ndarray, log: Trajectory, meter, progress, monitor=None) -> int:
+    """The closed loop; the number of ticks run (fewer than the log's if the monitor ended it)."""
     problem, robot, asm = controller.problem, controller.robot, controller.assembly
     info = controller.info
     dt = controller.control_dt
@@ -195,6 +217,8 @@ def _run(controller: Controller, q: np.ndarray, log: Trajectory, meter, progress
     xd, clear, witness = asm.task[0, :m], asm.rows[:, CLEAR], asm.rows[:, WITNESS : WITNESS + len(axes)]
     for k in range(ticks):
         t = float(log.t[k])
+        if monitor is not None:
+            monitor.before(t, q)
         qdot = controller.step(q, t)
         log.tick_time[k] = info.solve_time
         log.q[k], log.qdot[k] = q, qdot
@@ -211,6 +235,11 @@ def _run(controller: Controller, q: np.ndarray, log: Trajectory, meter, progress
             log.orientation_error[k] = np.linalg.norm(asm.task[2, 3:6])
         if meter is not None:
             log.geometry_clearance[k] = meter.distance(q, t)
+        if monitor is not None and monitor.after(k, t, q, log):
+            if progress is not None:
+                progress(k + 1, k + 1)
+            return k + 1
         q = robot.integrate(q, qdot, dt)
         if progress is not None and (k % 1000 == 0 or k == ticks - 1):
             progress(k + 1, ticks)
+    return ticks

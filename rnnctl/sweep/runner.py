@@ -215,8 +215,15 @@ def run_sweep(
     scheduler: str | None = None,
     chunk: int = 50,
     progress: Callable[[int], None] | None = None,
+    scene: Callable = make_scene,
+    run: Callable = run_method,
+    table: ResultsTable | None = None,
 ) -> dict:
     """Run the tasks not yet in ``out``'s table on a Dask cluster, appending their rows.
+
+    ``scene(robot, seed, duration)`` and ``run(task, scene)`` are the two tasks (the Table-1
+    sweep's by default; the reaching benchmark, :mod:`rnnctl.reach.bench`, passes its own
+    with its own ``table``).
 
     Returns:
         ``{"planned", "skipped", "ran", "wall_s"}``: tasks asked, already done, run now, and
@@ -225,7 +232,7 @@ def run_sweep(
     from dask.distributed import as_completed
 
     check_robots({t.robot for t in tasks})
-    table = ResultsTable(out)
+    table = ResultsTable(out) if table is None else table
     lock = _lock(Path(out))
     done = table.finished()
     todo = [t for t in tasks if t.key not in done]
@@ -249,10 +256,10 @@ def run_sweep(
         i, task = item
         sid = (task.robot, task.seed, task.duration)
         if sid not in scenes:
-            scenes[sid] = client.submit(make_scene, *sid, key=f"scene-{task.robot}-{task.seed}-{i}")
+            scenes[sid] = client.submit(scene, *sid, key=f"scene-{task.robot}-{task.seed}-{i}")
             users[sid] = 0
         users[sid] += 1
-        fut = client.submit(run_method, task, scenes[sid], key=f"run-{task.method}-{task.robot}-{i}")
+        fut = client.submit(run, task, scenes[sid], key=f"run-{task.method}-{task.robot}-{i}")
         futures[fut] = (task, sid)
         queue.add(fut)
 

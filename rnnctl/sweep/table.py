@@ -68,11 +68,13 @@ class ResultsTable:
 
     Args:
         folder: The sweep's folder (created on the first append).
+        schema: The columns (default :data:`SCHEMA`; the reaching benchmark has its own).
     """
 
-    def __init__(self, folder: str | Path):
+    def __init__(self, folder: str | Path, schema: pa.Schema = SCHEMA):
         self.folder = Path(folder)
         self.chunks = self.folder / "chunks"
+        self.schema = schema
 
     def files(self) -> list[Path]:
         """The finished chunk files, in name order."""
@@ -83,7 +85,7 @@ class ResultsTable:
         if not rows:
             return None
         self.chunks.mkdir(parents=True, exist_ok=True)
-        table = pa.Table.from_pylist([{k: r.get(k) for k in SCHEMA.names} for r in rows], schema=SCHEMA)
+        table = pa.Table.from_pylist([{k: r.get(k) for k in self.schema.names} for r in rows], schema=self.schema)
         name = f"part-{uuid.uuid4().hex}.parquet"
         tmp = self.chunks / f".{name}.tmp"
         pq.write_table(table, tmp)
@@ -93,11 +95,11 @@ class ResultsTable:
         return self.chunks / name
 
     def rows(self) -> pa.Table:
-        """Every row of every chunk (an empty table with :data:`SCHEMA` if there is none)."""
+        """Every row of every chunk (an empty table with the schema if there is none)."""
         files = self.files()
         if not files:
-            return SCHEMA.empty_table()
-        return pa.concat_tables([pq.read_table(f, schema=SCHEMA) for f in files])
+            return self.schema.empty_table()
+        return pa.concat_tables([pq.read_table(f, schema=self.schema) for f in files])
 
     def finished(self) -> set[tuple]:
         """The keys of the runs already in the table."""
