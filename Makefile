@@ -12,7 +12,7 @@ $(BIN)/python:
 
 # A non-editable install: tests and demo run the package as users get it.
 install: $(BIN)/python
-	$(BIN)/python -m pip install -q '.[test,extra-solvers,sweep]'
+	$(BIN)/python -m pip install -q '.[test,extra-solvers,sweep,planning]'
 
 demo: install
 	$(BIN)/python -m rnnctl.demo --out out --no-avoidance-too
