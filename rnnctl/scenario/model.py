@@ -18,6 +18,7 @@ from rnnctl.obstacles.obstacle import Obstacle
 from rnnctl.qp.bodies import SelfCollision
 from rnnctl.qp.problem import ControlParameters, ControlProblem, Posture
 from rnnctl.qp.targets import Target
+from rnnctl.reach.spec import ReachSpec
 from rnnctl.reader import is_finite
 from rnnctl.robot.loading import load_robot
 from rnnctl.robot.robot import Robot
@@ -50,6 +51,7 @@ class Scenario:
         posture: Optional posture objective (``[posture]``).
         self_collision: The self-collision rows (``[self_collision]``: ``enabled``,
             ``margin``).
+        reach: Optional reach (``[reach]``: goal tolerances, time limit, guide; :mod:`rnnctl.reach`).
     """
 
     name: str
@@ -68,6 +70,7 @@ class Scenario:
     task: str = "position"
     posture: Posture | None = None
     self_collision: SelfCollision = field(default_factory=SelfCollision)
+    reach: ReachSpec | None = None
 
     def __post_init__(self) -> None:
         """Refuse a run shorter than one control period (it would be a single tick)."""
@@ -195,6 +198,9 @@ class Scenario:
             robot = self.load_robot()
         else:
             self._check_fits(robot)
+        posture = self.posture
+        if self.reach is not None:  # a guided reach steers the posture along its path
+            posture = self.reach.posture(posture, robot.n, robot.joint_angles(robot.configuration(self.q0)))
         try:
             problem = ControlProblem(
                 robot,
@@ -202,7 +208,7 @@ class Scenario:
                 self.target,
                 self.parameters,
                 task=self.task,
-                posture=self.posture,
+                posture=posture,
                 self_collision=self.self_collision,
             )
         except RnnctlError as exc:

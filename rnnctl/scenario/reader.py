@@ -24,6 +24,7 @@ from rnnctl.obstacles import DEFAULT_KIND, kinds
 from rnnctl.obstacles.obstacle import Obstacle
 from rnnctl.qp.class_k import KINDS as CLASS_K_KINDS
 from rnnctl.qp.bodies import SelfCollision
+from rnnctl.reach.spec import read_reach
 from rnnctl.qp.class_k import ClassK
 from rnnctl.qp.problem import ControlParameters, Posture
 from rnnctl.qp.targets import Circle, FixedPoint, Target
@@ -56,6 +57,7 @@ def parse_scenario(data: Mapping[str, Any], source: str) -> Scenario:
     fields["task"] = _task(r.sub("task"))
     fields["target"] = _target(r.sub("target"), fields["task"])
     fields["posture"] = _posture(r.sub("posture"))
+    fields["reach"], fields["duration"] = read_reach(r, fields["target"], fields["duration"])
     fields["self_collision"] = _self_collision(r.sub("self_collision"))
     fields["obstacles"] = tuple(_obstacle(o, i) for i, o in enumerate(r.tables("obstacles")))
     r.finish()

@@ -46,6 +46,8 @@ def scenario_document(scenario: Scenario) -> dict[str, Any]:
     if s.posture is not None:
         doc["posture"] = _posture(s.posture)
     doc["self_collision"] = _self_collision(s.self_collision)
+    if s.reach is not None:
+        doc["reach"] = {f.name: getattr(s.reach, f.name) for f in fields(s.reach)}
     if s.obstacles:
         doc["obstacles"] = [ob.to_table() for ob in s.obstacles]
     return doc

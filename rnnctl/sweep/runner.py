@@ -300,11 +300,16 @@ def run_sweep(
     chunk: int = 50,
     progress: Callable[[int], None] | None = None,
     worker_timeout: float = WORKER_TIMEOUT,
+    scene: Callable = scene_task,
+    run: Callable = run_method,
+    table: ResultsTable | None = None,
 ) -> dict:
     """Run the tasks not yet in ``out``'s table on a Dask cluster, appending their rows.
 
     A scene that cannot be generated gets one ``unplaceable`` row, and its methods' tasks
-    count as done (a rerun skips them too).
+    count as done (a rerun skips them too). ``scene(robot, seed, duration)`` and
+    ``run(task, scene)`` are the two tasks (the Table-1 sweep's by default; the reaching
+    benchmark, :mod:`rnnctl.reach.bench`, passes its own with its own ``table``).
 
     Raises:
         SweepError: Another sweep holds ``out``; the scheduler cannot be reached; the cluster
@@ -317,7 +322,7 @@ def run_sweep(
     from dask.distributed import wait
 
     check_robots({t.robot for t in tasks})
-    table = ResultsTable(out)
+    table = ResultsTable(out) if table is None else table
     lock = _lock(Path(out))
     todo = remaining(tasks, table.finished())
     stats = {"planned": len(tasks), "skipped": len(tasks) - len(todo), "ran": 0, "wall_s": 0.0}
@@ -345,10 +350,10 @@ def run_sweep(
         i, task = item
         sid = (task.robot, task.seed, task.duration)
         if sid not in scenes:
-            scenes[sid] = client.submit(scene_task, *sid, key=f"scene-{task.robot}-{task.seed}-{i}")
+            scenes[sid] = client.submit(scene, *sid, key=f"scene-{task.robot}-{task.seed}-{i}")
             users[sid] = 0
         users[sid] += 1
-        fut = client.submit(run_method, task, scenes[sid], key=f"run-{task.method}-{task.robot}-{i}")
+        fut = client.submit(run, task, scenes[sid], key=f"run-{task.method}-{task.robot}-{i}")
         futures[fut] = (task, sid)
 
     def take(fut) -> None:
