@@ -8,7 +8,6 @@ problem.
 
 from rnnctl.batched import BatchedController
 from rnnctl.controller import Controller, TickInfo
-from rnnctl.live import Clock, warm_up
 from rnnctl.exceptions import (
     EmptyPointCloud,
     InvalidClassK,
@@ -30,6 +29,7 @@ from rnnctl.exceptions import (
     UnknownLink,
     UnknownScenario,
 )
+from rnnctl.live import Clock, warm_up
 from rnnctl.obstacles import (
     Box,
     Capsule,

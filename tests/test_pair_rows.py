@@ -17,8 +17,8 @@ from rnnctl import Controller, load_robot
 from rnnctl.obstacles import Box, PointSet, Sphere
 from rnnctl.qp import ControlParameters, ControlProblem, FixedPoint, PoseTask
 from rnnctl.qp.bodies import SelfCollision
-from rnnctl.scenario import parse_scenario
 from rnnctl.qp.obstacle_rows import KIND, OBSTACLE_PAIR, PAIR_A, PAIR_B, SELF_PAIR, UNAVOIDABLE
+from rnnctl.scenario import parse_scenario
 
 EPS = 1e-6
 

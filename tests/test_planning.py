@@ -10,12 +10,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from rnnctl.obstacles.obstacle import placement
 from rnnctl.planning.ik import Goal, random_seeds, solve_ik
 from rnnctl.planning.timing import TimedPath
 from rnnctl.planning.validity import StateChecker, robot_srdf, sphere_margin
 from rnnctl.robot.distance import CollisionClearance
 from rnnctl.scenario import load_scenario
-from rnnctl.obstacles.obstacle import placement
 
 pytest.importorskip("ompl")
 from rnnctl.planning.ompl_ import plan_path  # noqa: E402

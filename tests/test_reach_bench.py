@@ -17,8 +17,8 @@ from rnnctl.reach.report import wilson, write_report  # noqa: E402
 from rnnctl.reach.scene_file import problem_to_toml, write_problem  # noqa: E402
 from rnnctl.reach.scenes import spec_for  # noqa: E402
 from rnnctl.scenario import load_scenario  # noqa: E402
-from rnnctl.sweep.scenes import cached_robot  # noqa: E402
 from rnnctl.sweep.runner import Task  # noqa: E402
+from rnnctl.sweep.scenes import cached_robot  # noqa: E402
 from rnnctl.sweep.table import key_of  # noqa: E402
 
 

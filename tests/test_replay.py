@@ -13,9 +13,8 @@ import sys
 import numpy as np
 import pinocchio as pin
 import pytest
-import umsgpack
-
 import reference
+import umsgpack
 
 import rnnctl.viz
 from rnnctl.cli import main

@@ -21,7 +21,7 @@ from rnnctl import Circle, Controller, ControlParameters, ControlProblem, load_r
 from rnnctl.exceptions import EmptyPointCloud, InvalidInput, InvalidObstacle, ObstacleFileError, ScenarioError
 from rnnctl.obstacles import Box, Capsule, ConvexMesh, PointCloud, Sphere, noise_margin
 from rnnctl.obstacles.point_cloud import CloudGrid, nearest_k
-from rnnctl.qp.obstacle_rows import INACTIVE, NORMAL
+from rnnctl.qp.obstacle_rows import NORMAL
 from rnnctl.scenario import load_scenario, parse_scenario
 
 Q0 = np.array([-0.6835, 1.3373, -0.7859, 1.4979, -0.0496, 0.2935, 0.0])  # iiwa-cylinder's start

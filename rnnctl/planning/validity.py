@@ -18,9 +18,8 @@ between control ticks does not disturb the controller's kinematics.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import warnings
+from collections.abc import Sequence
 
 import coal
 import numpy as np

@@ -27,7 +27,6 @@ from numba import njit
 
 from rnnctl.exceptions import InvalidInput, NumericalError
 from rnnctl.qp import buffers as B
-from rnnctl.qp.bodies import body_tables
 from rnnctl.qp.buffers import (
     H_B,
     H_F,

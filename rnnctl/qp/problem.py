@@ -19,7 +19,6 @@ The QP itself is assembled by :mod:`rnnctl.qp.assembly` (compiled, one implement
 from __future__ import annotations
 
 import time
-import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
@@ -32,7 +31,6 @@ from rnnctl.qp.assembly import Assembly, TickQP
 from rnnctl.qp.bodies import SelfCollision, body_tables
 from rnnctl.qp.class_k import ClassK
 from rnnctl.qp.measurements import _LiveState, hold_at_horizon, stamp_rows
-from rnnctl.qp.obstacle_rows import load_external
 from rnnctl.qp.targets import CALLABLE, Target
 from rnnctl.qp.tasks import POSE, PoseTask, PositionTask, make_task
 from rnnctl.robot.robot import Robot
@@ -315,7 +313,7 @@ class ControlProblem:
         if t is not None:
             self._check_stamp(t, [i for i, *_ in shaped] + [i for i, *_ in staged])
         m, prims = self.space_dim, self.prims
-        for i, ob, args in staged:
+        for _, ob, args in staged:
             ob.assign(*args)
         rows = live.rows
         rows[:] = False

@@ -15,7 +15,14 @@ import sys
 import time
 from pathlib import Path
 
-from rnnctl.reach.bench import DEFAULT_ROBOTS, REACH_METHODS, make_problem, plan_tasks, reach_table, run_benchmark
+from rnnctl.reach.bench import (
+    DEFAULT_ROBOTS,
+    REACH_METHODS,
+    make_problem,
+    plan_tasks,
+    reach_table,
+    run_benchmark,
+)
 from rnnctl.sweep.cli import _counts
 from rnnctl.sweep.runner import SweepError, check_robots
 

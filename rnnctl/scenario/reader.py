@@ -22,13 +22,13 @@ from rnnctl import budget
 from rnnctl.exceptions import RnnctlError, ScenarioError
 from rnnctl.obstacles import DEFAULT_KIND, kinds
 from rnnctl.obstacles.obstacle import Obstacle
-from rnnctl.qp.class_k import KINDS as CLASS_K_KINDS
 from rnnctl.qp.bodies import SelfCollision
-from rnnctl.reach.spec import read_reach
+from rnnctl.qp.class_k import KINDS as CLASS_K_KINDS
 from rnnctl.qp.class_k import ClassK
 from rnnctl.qp.problem import ControlParameters, Posture
 from rnnctl.qp.targets import Circle, FixedPoint, Target
 from rnnctl.qp.targets import Path as PathTarget
+from rnnctl.reach.spec import read_reach
 from rnnctl.reader import REQUIRED, TableReader, field_default
 from rnnctl.scenario.model import Scenario
 from rnnctl.solvers.rnn import VARIANTS, RNNSettings

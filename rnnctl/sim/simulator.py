@@ -109,7 +109,7 @@ class Trajectory:
     @staticmethod
     def shapes(ticks: int, controller: Controller, geometry: bool) -> dict[str, tuple[int, ...]]:
         p, robot = controller.problem, controller.robot
-        m, a, b = p.space_dim, robot.a, p.obstacle_count
+        m, b = p.space_dim, p.obstacle_count
         mt, r = p.task_rows, p.n_rows
         g = p.bodies.joints.shape[0]
         T = ticks

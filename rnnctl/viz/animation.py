@@ -31,8 +31,8 @@ from rnnctl.viz.snapshots import (  # noqa: E402
     ObstacleArtists,
     arm_chain,
     legend_handles,
-    obstacle_columns,
     nearest_pair,
+    obstacle_columns,
 )
 
 #: Frames per second of each format.
