@@ -134,6 +134,27 @@ def nearest(ob, p, t, r=0.0, stamp=0.0):
     return NEAREST[ob.kind](ob, p, r=r, t=t, stamp=stamp)
 
 
+class Rows:
+    """Pair rows keyed as the assembly keys its pairs: ``key`` (K,) ascending, ``G`` (K, n),
+    ``h`` (K,), ``D`` (K,) (arrays: a generated-sphere arm has tens of thousands of pairs)."""
+
+    def __init__(self, key, G, h, D):
+        order = np.argsort(key, kind="stable")
+        self.key, self.G, self.h, self.D = key[order], G[order], h[order], D[order]
+
+    def row(self, key):
+        """(G row, h, D) of ``key``."""
+        p = int(np.searchsorted(self.key, key))
+        assert p < self.key.shape[0] and self.key[p] == key, f"no reference row for pair key {key}"
+        return self.G[p], self.h[p], self.D[p]
+
+
+def capped_array(D, g, control_dt):
+    """:func:`capped` of arrays."""
+    rate = np.minimum(g, np.abs(D) / control_dt) if control_dt > 0 else g
+    return np.sign(D) * rate
+
+
 def pair_rows(problem, q, t, control_dt=0.0):
     """Every pair row (8)–(9) of ``problem`` at (q, t), keyed as the assembly keys its pairs.
 
@@ -142,17 +163,14 @@ def pair_rows(problem, q, t, control_dt=0.0):
     list — which links are checked is the robot's setting, not the row).
 
     Returns:
-        {key: (G row (n,), h, D)} with J_o = −nᵀ(J_A − J_B), B = sgn(D) g_Δt(|D|) − nᵀ Ȯ.
+        :class:`Rows` with J_o = −nᵀ(J_A − J_B), B = sgn(D) g_Δt(|D|) − nᵀ Ȯ.
     """
     robot, par = problem.robot, problem.parameters
     axes = list(robot.task_axes) if problem.space_dim != 3 else [0, 1, 2]
     pos, jac, _ = frames(robot, q)
-    a, B = robot.a, problem.obstacle_count
+    a, B, n_dof = robot.a, problem.obstacle_count, robot.n
 
-    def g_of(D):
-        return par.class_k(np.array([abs(D)]))[0]
-
-    out = {}
+    keys, Gs, hs, Ds = [], [], [], []
     for i in range(robot.a):
         p = pos[1 + i, axes]
         j = 0
@@ -161,16 +179,28 @@ def pair_rows(problem, q, t, control_dt=0.0):
             for dist, n, v in nearest(ob, p, t, robot.radii[i], stamp):
                 if np.isfinite(dist):
                     D = dist - robot.radii[i] - par.safety_distance - ob.margin
-                    out[i * B + j] = (-n @ jac[1 + i, :3][axes], capped(D, g_of(D), control_dt) - n @ v, D)
+                    g = par.class_k(np.array([abs(D)]))[0]
+                    keys.append(i * B + j)
+                    Gs.append(-n @ jac[1 + i, :3][axes])
+                    hs.append(capped(D, g, control_dt) - n @ v)
+                    Ds.append(D)
                 j += 1
+    key = np.array(keys, dtype=np.int64)
+    G = np.array(Gs).reshape(-1, n_dof)
+    h, D = np.array(hs, dtype=float), np.array(Ds, dtype=float)
     margin = problem.self_collision.margin
-    for p, (i, k) in enumerate(problem.bodies.self_pairs):
+    pairs = problem.bodies.self_pairs
+    if pairs.shape[0]:  # all pairs at once, the same formula
+        i, k = pairs[:, 0], pairs[:, 1]
         delta = pos[1 + i] - pos[1 + k]
-        dist = np.linalg.norm(delta)
-        n = delta / dist
-        D = dist - robot.radii[i] - robot.radii[k] - margin
-        out[a * B + p] = (-n @ (jac[1 + i, :3] - jac[1 + k, :3]), capped(D, g_of(D), control_dt), D)
-    return out
+        dist = np.linalg.norm(delta, axis=1)
+        nrm = delta / dist[:, None]
+        Ds_self = dist - robot.radii[i] - robot.radii[k] - margin
+        G_self = -np.einsum("pc,pcn->pn", nrm, jac[1 + i, :3] - jac[1 + k, :3])
+        h_self = capped_array(Ds_self, par.class_k(np.abs(Ds_self)), control_dt)
+        key = np.concatenate([key, a * B + np.arange(pairs.shape[0])])
+        G, h, D = np.vstack([G, G_self]), np.concatenate([h, h_self]), np.concatenate([D, Ds_self])
+    return Rows(key, G, h, D)
 
 
 def relaxed(G_row, h, lb, ub):
@@ -181,6 +211,17 @@ def relaxed(G_row, h, lb, ub):
     return h
 
 
+_INDEXES: dict = {}
+
+
+def _pair_index(pairs):
+    """{(i, k): p} of a self-pair list (built once per list)."""
+    entry = _INDEXES.get(id(pairs))
+    if entry is None or entry[0] is not pairs:
+        entry = _INDEXES[id(pairs)] = (pairs, {tuple(pair): p for p, pair in enumerate(pairs.tolist())})
+    return entry[1]
+
+
 def assert_rows_match(problem, tick, q, t, control_dt=0.0, atol=1e-12):
     """The assembled rows (11d) of ``tick`` (a TickQP) are the reference's rows of the pairs
     within the activation distance (the nearest ``row_budget``), unavoidable ones relaxed;
@@ -188,25 +229,27 @@ def assert_rows_match(problem, tick, q, t, control_dt=0.0, atol=1e-12):
     ref = pair_rows(problem, q, t, control_dt)
     par = problem.parameters
     a, B = problem.robot.a, problem.obstacle_count
-    kinds = {0: problem.obstacle_rows, 1: problem.self_rows}
-    candidates = {k: r for k, r in ref.items() if r[2] < par.activation_distance and kinds[int(k >= a * B)]}
-    keep = sorted(candidates, key=lambda k: candidates[k][2])[: par.row_budget]
+    is_self = ref.key >= a * B
+    wanted = (ref.D < par.activation_distance) & np.where(is_self, problem.self_rows, problem.obstacle_rows)
+    near = np.flatnonzero(wanted)
+    near = near[np.argsort(ref.D[near], kind="stable")][: par.row_budget]
+    keep = set(ref.key[near].tolist())
     got = tick.problem
     lb, ub = got.lb, got.ub
-    index = {tuple(pair): p for p, pair in enumerate(problem.bodies.self_pairs.tolist())}
+    index = _pair_index(problem.bodies.self_pairs)
     seen = set()
     for slot, (kind, i, j) in enumerate(tick.pairs):
         if kind < 0:
             assert np.all(got.G[slot] == 0) and got.h[slot] == INACTIVE
             continue
         key = i * B + j if kind == 0 else a * B + index[(i, j)]
-        assert key in keep, f"slot {slot}: pair {(kind, i, j)} (D = {ref[key][2]:.4f}) should have no row"
-        G_row, h, _ = ref[key]
+        G_row, h, D = ref.row(key)
+        assert key in keep, f"slot {slot}: pair {(kind, i, j)} (D = {D:.4f}) should have no row"
         scale = max(1.0, np.abs(G_row).max(), abs(h))
         np.testing.assert_allclose(got.G[slot], G_row, rtol=0, atol=atol * scale, err_msg=f"G of {key}")
         np.testing.assert_allclose(got.h[slot], relaxed(G_row, h, lb, ub), rtol=0, atol=atol * scale)
         seen.add(key)
-    assert seen == set(keep), f"pairs without a row: {sorted(set(keep) - seen)}"
+    assert seen == keep, f"pairs without a row: {sorted(keep - seen)}"
 
 
 def capped(D, g, control_dt):

@@ -52,7 +52,7 @@ def test_compiled_assembly_equals_reference_with_the_discrete_time_cap(name):
             assert_rows_match(problem, tick, q, t, control_dt=dt)
             if dt:
                 rows, free = pair_rows(problem, q, t, control_dt=dt), pair_rows(problem, q, t)
-                capped += int(any(rows[k][1] != free[k][1] for k in rows))
+                capped += int(np.any(rows.h != free.h))
     assert capped or not (problem.obstacle_rows or problem.self_rows), "the cap never bound"
 
 

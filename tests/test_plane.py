@@ -57,7 +57,7 @@ def test_assembly_with_a_plane_equals_the_reference():
                 np.testing.assert_allclose(getattr(tick.problem, key), getattr(ref, key), rtol=0, atol=1e-12)
             assert_rows_match(problem, tick, q, 0.5, control_dt=dt)
             rows = pair_rows(problem, q, 0.5, control_dt=dt)
-            active += sum(1 for k, r in rows.items() if k < a * B and r[2] < problem.parameters.activation_distance)
+            active += int(np.sum((rows.key < a * B) & (rows.D < problem.parameters.activation_distance)))
     assert active  # some plane rows were within reach and compared
 
 
