@@ -176,7 +176,6 @@ def test_pink_barrier_rows_are_pinks_own_collision_barrier_on_coal_shapes():
     import pinocchio as pin
 
     from rnnctl.methods.pink_ import clearance_barrier, moving_points
-    from rnnctl.obstacles.obstacle import placement
 
     sc = _scene("iiwa-cylinder")
     c = Controller(sc.control_problem(), ExactQP(), DT)
@@ -190,7 +189,7 @@ def test_pink_barrier_rows_are_pinks_own_collision_barrier_on_coal_shapes():
             pin.GeometryObject(cp.name, frame.parentJoint, frame.placement, coal.Sphere(cp.radius))
         )
     (shape,) = problem.obstacles[0].coal_geometries()
-    where = placement(problem.prims[0], problem.reference_points(0.0)[0])
+    where = problem.obstacles[0].coal_placement(problem.prims[0], problem.reference_points(0.0)[0])
     ob = geometry.addGeometryObject(pin.GeometryObject("cylinder", 0, where, shape))
     for i in range(ob):
         geometry.addCollisionPair(pin.CollisionPair(i, ob))

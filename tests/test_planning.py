@@ -10,7 +10,6 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from rnnctl.obstacles.obstacle import placement
 from rnnctl.planning.ik import Goal, random_seeds, solve_ik
 from rnnctl.planning.timing import TimedPath
 from rnnctl.planning.validity import StateChecker, robot_srdf, sphere_margin
@@ -86,6 +85,6 @@ def test_planned_path_keeps_the_real_geometry_clear_and_is_timed_within_the_limi
     assert np.all(rates <= 0.5 * robot.v_max + 1e-9)  # within s·θ̇⁺, by finite differences
     np.testing.assert_allclose(states[-1], path.waypoints[-1])
     coal_clearance = CollisionClearance(robot)
-    shapes = [(g, placement(o.primitives()[0], o.center)) for o in sc.obstacles for g in o.coal_geometries()]
+    shapes = [(g, o.coal_placement(o.primitives()[0], o.center)) for o in sc.obstacles for g in o.coal_geometries()]
     worst = min(coal_clearance.distance(robot.configuration(th), shapes).distance for th in states[::5])
     assert worst >= checker.safety_distance  # the meshes, measured by coal, keep d along the whole path

@@ -162,12 +162,12 @@ def test_shelf_reach_stalls_without_the_guide_and_succeeds_with_it():
 
 
 def test_a_reach_run_ends_at_its_outcome_and_writes_the_contract_keys(tmp_path):
-    from rnnctl.sim.output import write_run
+    from rnnctl.sim.run_folder import write_run
 
     result = shelf_run("ompl")
     m = result.metrics
     assert result.trajectory.t.shape == (m.ticks,) and result.trajectory.t[-1] == pytest.approx(m.time_to_reach_s)
-    write_run(result, tmp_path / "run", figures=False)
+    write_run(result, tmp_path / "run")
     data = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert data["reach_outcome"] == "success" and data["time_to_reach_s"] == m.time_to_reach_s
     assert data["planning_time_s"] == pytest.approx(m.planning_time_s)

@@ -27,7 +27,7 @@ import pinocchio as pin
 from numba import njit
 
 from rnnctl.exceptions import RnnctlError
-from rnnctl.obstacles.obstacle import Obstacle, placement
+from rnnctl.obstacles.obstacle import Obstacle
 from rnnctl.obstacles.proximity import BOX, CAPSULE, CYLINDER, MARGIN_COLUMN, POINT, SPHERE, proximity
 from rnnctl.robot.kinematics import PinocchioViews
 from rnnctl.robot.robot import Robot
@@ -376,7 +376,7 @@ def base_clearance(robot: Robot, obstacles: Sequence[Obstacle]) -> float:
     request = coal.DistanceRequest()
     for ob in obstacles:
         for prim, g in zip(ob.primitives(), ob.coal_geometries(), strict=True):
-            M = placement(prim, prim[1:4])
+            M = ob.coal_placement(prim, prim[1:4])
             for go in fixed:  # parent joint 0: the placement is the world placement
                 result = coal.DistanceResult()
                 best = min(best, coal.distance(go.geometry, go.placement, g, M, request, result))

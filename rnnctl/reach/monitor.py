@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from rnnctl.obstacles.obstacle import placement
 from rnnctl.planning.ik import Goal, pose_error
 from rnnctl.qp.tasks import POSE
 from rnnctl.reach.outcome import ReachClassifier
@@ -42,7 +41,7 @@ class ReachMeter:
         self.problem = problem
         robot = problem.robot
         self.clearance = CollisionClearance(robot)
-        self.geometries = [g for ob in problem.obstacles for g in ob.coal_geometries()]
+        self.geometries = [(g, ob) for ob in problem.obstacles for g in ob.coal_geometries()]
         self.balls = geometry_balls(robot.collision_model)
         self.views = robot.views
         self._bounds = np.zeros(problem.prims.shape[0])
@@ -64,7 +63,9 @@ class ReachMeter:
             return np.nan
         self.measured += 1
         centers = self.problem.reference_points(t)
-        shapes = [(self.geometries[j], placement(prims[j], centers[j])) for j in near.tolist()]
+        shapes = [
+            (self.geometries[j][0], self.geometries[j][1].coal_placement(prims[j], centers[j])) for j in near.tolist()
+        ]
         return self.clearance.distance(q, shapes).distance
 
 

@@ -171,7 +171,6 @@ def _immovable_clearance(obstacle, parts: ImmovableParts, times: np.ndarray) -> 
     """min over ``times`` of the clearance between ``obstacle`` and the immovable parts [m]."""
     import coal
 
-    from rnnctl.obstacles.obstacle import placement
 
     worst = np.inf
     if parts.points.size:
@@ -184,7 +183,7 @@ def _immovable_clearance(obstacle, parts: ImmovableParts, times: np.ndarray) -> 
         for t in times:
             centers = obstacle.reference_points(float(t))
             for j, shape in enumerate(shapes):
-                where = placement(prims[j], centers[j])
+                where = obstacle.coal_placement(prims[j], centers[j])
                 for _, geometry, at in parts.geometries:
                     result.clear()
                     worst = min(worst, coal.distance(geometry, at, shape, where, request, result))
