@@ -18,7 +18,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from rnnctl import Controller, ControlParameters, ControlProblem, load_robot
+from rnnctl import Controller, ControlParameters, ControlProblem, SelfCollision, load_robot
 from rnnctl.obstacles import Sphere, noise_margin
 from rnnctl.qp import Path, PoseTask
 from rnnctl.robot.distance import CollisionClearance
@@ -54,6 +54,10 @@ def run(avoidance: bool = True, solver: str = "rnn", seed: int = 0) -> dict:
         path,
         ControlParameters(safety_distance=d, avoidance=avoidance),
         task=PoseTask(),
+        # The last waypoint folds wrist 2 to 13.5 mm of the forearm (coal, meshes): inside the
+        # default self margin (1 cm between spheres that reach up to 1 cm beyond the meshes),
+        # where the rows would hold the tool 7.6 cm short. A 5 mm margin lets it through.
+        self_collision=SelfCollision(margin=0.005),
     )
     controller = Controller(problem, solver, control_dt=dt)  # "rnn", "osqp", "proxqp", ...
     rng = np.random.default_rng(seed)

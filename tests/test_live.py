@@ -137,13 +137,16 @@ def test_extrapolation_is_held_at_the_horizon():
 
 def test_cloud_extrapolation_is_held_at_the_horizon():
     cloud = PointCloud(np.ones((10, 3)) + 1.0, influence=10.0)
-    problem = ControlProblem(_iiwa(), [Sphere([0.6, -0.4, 0.5], 0.05), cloud], TARGET)
+    every = ControlParameters(activation_distance=10.0, row_budget=500)  # every pair gets its row
+    problem = ControlProblem(_iiwa(), [Sphere([0.6, -0.4, 0.5], 0.05), cloud], TARGET, every)
     ctl = Controller(problem, "rnn", 1e-3)
     problem.update_obstacles([None, np.array([[0.6, -0.4, 0.3]])], velocities=[None, [0.0, 0.0, 1.0]], t=0.0)
     for t, z in ((0.03, 0.33), (0.2, 0.35), (1.0, 0.35)):
         ctl.step(Q0, t)
-        cloud_rows = ctl.last_qp.witness.reshape(_iiwa().a, 9, 3)[:, 1]  # each point's nearest cloud point
-        np.testing.assert_allclose(cloud_rows[:, 2], z, atol=1e-12)
+        tick = ctl.last_qp
+        cloud_rows = (tick.pairs[:, 0] == 0) & (tick.pairs[:, 2] >= 1)  # obstacle pairs with the cloud's slots
+        assert cloud_rows.sum() >= _iiwa().a  # each point's nearest cloud point, at least
+        np.testing.assert_allclose(tick.witness[cloud_rows, 2], z, atol=1e-12)
 
 
 def test_deadline_misses_count_late_ticks():

@@ -79,10 +79,10 @@ def test_obstacle_pair_row_is_the_gradient_of_the_distance():
     q = robot.home
     p = _frame_positions(robot, q)
     sphere = Sphere(p[10] + [0.15, 0.05, 0.0], 0.05)
-    _, asm = _assembled(robot, [sphere], q, activation_distance=10.0, row_budget=1000)
+    _, asm = _assembled(robot, [sphere], q, SelfCollision(enabled=False), activation_distance=10.0, row_budget=1000)
     rows = asm.rows
     obst = np.flatnonzero(rows[:, KIND] == OBSTACLE_PAIR)
-    assert obst.size == robot.a
+    assert obst.size == robot.a  # every sphere's row: the budget holds them all
     for sl in obst:
         i = int(rows[sl, PAIR_A])
         grad = np.zeros(robot.n)
@@ -102,7 +102,9 @@ def test_broadphase_builds_rows_only_within_the_activation_distance():
     p = _frame_positions(robot, q)
     sphere = Sphere(p[5] + [0.0, 0.0, 0.2], 0.03)
     d, act = 0.05, 0.08
-    _, asm = _assembled(robot, [sphere], q, SelfCollision(enabled=False), safety_distance=d, activation_distance=act)
+    _, asm = _assembled(
+        robot, [sphere], q, SelfCollision(enabled=False), safety_distance=d, activation_distance=act, row_budget=1000
+    )
     D = np.linalg.norm(p - sphere.center, axis=1) - sphere.radius - robot.radii - d
     want = {int(i) for i in np.flatnonzero(D < act)}
     obst = asm.rows[:, KIND] == OBSTACLE_PAIR
@@ -166,7 +168,7 @@ def _base_run(solver: str):
     kin = robot.kinematics(q)
     d = 0.02
     low = Sphere([0.6, 0.0, 0.04], 0.03, velocity=[-0.3, 0.0, 0.0])
-    elbow = kin.points[12]
+    elbow = kin.points[np.array(robot.point_links) == "panda_link4"].mean(axis=0)  # the elbow's spheres
     side = Sphere(elbow + [0.0, 0.45, 0.0], 0.04, velocity=[0.0, -0.15, 0.0])
     problem = ControlProblem(robot, [low, side], FixedPoint(kin.x), ControlParameters(safety_distance=d))
     c = Controller(problem, solver)

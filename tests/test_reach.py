@@ -178,24 +178,30 @@ def test_a_moving_obstacle_across_a_guided_path_is_avoided():
     start = robot.joint_angles(robot.home)
     end = start + np.array([1.3, 0.3, 0.0, 0.4, 0.0, -0.2, 0.0])
     goal = robot.kinematics(robot.configuration(end))
-    # In free space the plan is the straight joint path (RRTConnect joins start and goal at once):
-    # a sphere rising at 0.35 m/s passes where the hand is halfway along it, at that time.
-    straight = TimedPath(np.array([start, end]), robot.v_max)
-    half = 0.5 * straight.duration
-    points = robot.kinematics(robot.configuration(straight.at(half)[0]))
+    d = 0.02
+
+    def scenario(obstacles):
+        return Scenario(name="moving", robot="panda", duration=6.0, control_dt=0.002, q0=start,
+                        parameters=ControlParameters(safety_distance=d), rnn=RNNSettings(),
+                        target=FixedPoint(goal.frame_position, goal.frame_rotation), obstacles=obstacles,
+                        steady_after=6.0, task="pose", reach=ReachSpec(time_limit=6.0, guide="ompl"))  # fmt: skip
+
+    # In free space the guided reach follows the straight joint path (RRTConnect joins start and
+    # goal at once); a sphere rising at 0.35 m/s passes where the hand is halfway through that
+    # free run, at that time.
+    free = simulate(scenario(()), geometry=False).trajectory
+    k = free.t.shape[0] // 2
+    half = float(free.t[k])
+    points = robot.kinematics(free.q[k])
     hand = points.points[int(np.argmin(np.linalg.norm(points.points - points.frame_position, axis=1)))]
     velocity = np.array([0.0, 0.0, 0.35])
     sphere = Sphere(hand - velocity * half, 0.05, velocity)
     blind = min(
-        float(np.min(sphere.proximity(robot.kinematics(robot.configuration(straight.at(t)[0])).points, t).distance
-                     - robot.radii[:, None]))
-        for t in np.arange(0.0, straight.duration, 0.01)
-    )  # fmt: skip
+        float(np.min(sphere.proximity(robot.kinematics(q).points, float(t)).distance - robot.radii[:, None]))
+        for t, q in zip(free.t, free.q, strict=True)
+    )
     assert blind < -0.05  # followed blindly, the path goes through the sphere
-    d = 0.02
-    sc = Scenario("moving", "panda", 6.0, 0.002, start, ControlParameters(safety_distance=d), RNNSettings(),
-                  FixedPoint(goal.frame_position, goal.frame_rotation), (sphere,), 6.0, task="pose",
-                  reach=ReachSpec(time_limit=6.0, guide="ompl"))  # fmt: skip
+    sc = scenario((sphere,))
     controller = make_controller("rnn", sc.control_problem(robot), sc.control_dt)
     monitor = ReachMonitor(sc, controller)
     m = simulate(sc, controller=controller, monitor=monitor).metrics

@@ -47,3 +47,32 @@ def test_scene_penetrates_without_rows(name):
     assert grader.distance(res.trajectory.q[k]).links == pair
     assert f"{abs(depth) * 1000:.1f} mm" in sc.description
     assert res.metrics.tracking_error_final_m < 1e-3  # it tracks its target while inside itself
+
+
+@functools.cache
+def with_rows(name: str, solver: str):
+    """The scene as shipped (self-collision rows on): (scenario, result, coal self clearance
+    every 10th tick and at the last)."""
+    sc = load_scenario(name)
+    res = simulate(sc, solver, geometry=False)
+    grader = SelfClearance(res.robot, default_pairs(res.robot))
+    q = res.trajectory.q
+    return sc, res, np.array([grader.distance(x).distance for x in [*q[::10], q[-1]]])
+
+
+@pytest.mark.parametrize("solver", ["rnn", "proxqp", "daqp"])
+@pytest.mark.parametrize("name", sorted(SCENES))
+def test_rows_keep_the_arm_clear_of_itself(name, solver):
+    """With the rows, the run that went 9–21 mm into itself stays out: the critical spheres'
+    closest checked pair keeps the margin (− 0.1 mm) at every tick, coal finds the collision
+    geometry ≥ 2 mm clear of itself (issue 14's bar), and the tool still reaches its target
+    (a way round exists)."""
+    sc, res, geometry = with_rows(name, solver)
+    m, margin = res.metrics, sc.self_collision.margin
+    assert sc.self_collision.enabled and m.self_collision and m.stopped_ticks == 0
+    assert res.controller.problem.self_rows
+    spheres = res.trajectory.self_clearance
+    assert np.all(np.isfinite(spheres)) and spheres.min() >= margin - 1e-4, spheres.min()
+    assert m.min_self_clearance_m == pytest.approx(spheres.min())
+    assert geometry.min() >= 0.002, geometry.min()
+    assert m.tracking_error_final_m < 1e-3

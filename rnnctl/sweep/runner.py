@@ -260,24 +260,35 @@ def _single_threaded_plugin():
 def _client(workers: int, scheduler: str | None):
     from dask.distributed import Client, LocalCluster
 
-    # Spawned workers re-import the driver's main module (hence numba) before the nanny's
-    # env applies: the driver's own environment must already say one thread.
-    os.environ.update(WORKER_ENV)
     if scheduler:
         try:
             client = Client(scheduler, timeout=10)
         except (OSError, TimeoutError, ValueError, TypeError) as exc:
             raise SweepError(f"--scheduler {scheduler!r}: no Dask scheduler reached there: {exc}") from exc
         return client, None
-    cluster = LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        env=dict(WORKER_ENV),
-        host="127.0.0.1",  # scheduler, workers and dashboard on the loopback only
-        dashboard_address="127.0.0.1:0",
-        silence_logs=logging.ERROR,
-    )
+    # Spawned workers re-import the driver's main module (hence numba) before the nanny's
+    # env applies: the environment they are spawned with must already say one thread. Only
+    # while the cluster starts (the nannies keep the environment they were spawned with):
+    # numba in the driver reads NUMBA_NUM_THREADS again at each compilation and refuses a
+    # value other than its running pool's.
+    saved = {k: os.environ.get(k) for k in WORKER_ENV}
+    os.environ.update(WORKER_ENV)
+    try:
+        cluster = LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            env=dict(WORKER_ENV),
+            host="127.0.0.1",  # scheduler, workers and dashboard on the loopback only
+            dashboard_address="127.0.0.1:0",
+            silence_logs=logging.ERROR,
+        )
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
     return Client(cluster), cluster
 
 
