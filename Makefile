@@ -21,7 +21,7 @@ demo: install
 	$(BIN)/python -m rnnctl.demo --out out --no-avoidance-too
 
 test: install
-	cd tests && ../$(BIN)/python -m pytest -q -p no:cacheprovider
+	cd tests && ../$(BIN)/python -m pytest -q -p no:cacheprovider -n 2 --dist loadfile
 
 # The benchmark (about 6 min on 2 cores): benchmarks/results.csv, report.md and the figure
 # (what it measures: benchmarks/README.md; the same command without install: benchmarks/run.sh).
