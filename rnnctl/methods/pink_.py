@@ -46,6 +46,7 @@ from rnnctl.controller import Controller
 from rnnctl.exceptions import RnnctlError
 from rnnctl.qp.obstacle_rows import MARGIN
 from rnnctl.solvers.base import Solver
+from rnnctl.qp.tasks import POSE
 
 #: Barrier gain κ [1/s] (the paper's K1 = 200 of g = 200|D|).
 BARRIER_GAIN = 200.0
@@ -107,7 +108,8 @@ class PinkPeer(Solver):
         self.problem, self.dt = problem, float(control_dt)
         self.model, self.data = robot.model, robot.model.createData()
         self.axes = list(robot.task_axes) if problem.space_dim != 3 else [0, 1, 2]
-        self.task = pink.FrameTask("rnnctl_task", position_cost=1.0, orientation_cost=0.0)
+        self.pose = problem.task.code == POSE  # a pose task tracks R_d too (the target's, packed)
+        self.task = pink.FrameTask("rnnctl_task", position_cost=1.0, orientation_cost=1.0 if self.pose else 0.0)
         self.task.gain = problem.parameters.gain * self.dt
         rows = robot.a * problem.obstacle_count  # + the self pairs: their rows are pair rows too
         rows += problem.bodies.self_pairs.shape[0] if problem.self_rows else 0
@@ -134,7 +136,10 @@ class PinkPeer(Solver):
         goal = np.array(assembly.pos[0])
         m = len(self.axes)
         goal[self.axes] = assembly.task[0, :m]
-        rotation = config.get_transform_frame_to_world("rnnctl_task").rotation
+        if self.pose:  # R_d of this tick (the assembly has evaluated the target: a callable's too)
+            rotation = self.problem.target_packed[3:12].reshape(3, 3, order="F").copy()
+        else:
+            rotation = config.get_transform_frame_to_world("rnnctl_task").rotation
         self.task.set_target(pin.SE3(rotation, goal))
         dt = assembly.control_dt  # the controller's period
         self.task.gain = self.problem.parameters.gain * dt
