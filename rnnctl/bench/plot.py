@@ -103,6 +103,9 @@ def plot(rows: list[Row], path: Path) -> Path | None:
     _ticks(b, rows)
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    from rnnctl.atomic import atomic_path
+
+    with atomic_path(path) as staged:  # the figure appears whole or not at all
+        fig.savefig(staged, dpi=110)
     plt.close(fig)
     return path

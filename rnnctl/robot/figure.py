@@ -89,6 +89,9 @@ def draw_points(robot: Robot, path: str | Path, q: np.ndarray | None = None, tit
     ax.set_zlabel("z [m]")
     ax.set_title(title or f"{robot.name}: {robot.a} critical points over the collision geometry")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    from rnnctl.atomic import atomic_path
+
+    with atomic_path(path) as staged:  # the figure appears whole or not at all
+        fig.savefig(staged, dpi=110)
     plt.close(fig)
     return path
