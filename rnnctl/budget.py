@@ -86,6 +86,7 @@ def budget_mode_set(mode: str) -> Iterator[None]:
     finally:
         _mode = previous
 
+
 #: Most RNN substeps (implicit steps or Euler substeps) in one control tick.
 MAX_SUBSTEPS = 10_000
 #: Most RNN substeps in one run, ticks × substeps: its worst-case work, about 0.7 µs per

@@ -125,7 +125,8 @@ def _summary(m) -> str:
             f"(d = {m.safety_distance_m} m)",
             f"  min self clearance {_f(m.min_self_clearance_m, '.4f')} m"
             f"{' (' + ' / '.join(m.min_self_clearance_pair) + ')' if m.min_self_clearance_pair else ''}"
-            f"{'' if m.self_collision else ' (no self-collision rows)'}, unavoidable ticks {m.unavoidable_ticks}",
+            f"{'' if m.self_collision else ' (no self-collision rows)'}"
+            f", unavoidable ticks {m.unavoidable_ticks}",
             f"  tracking error final {m.tracking_error_final_m:.2e} m, steady max "
             f"(t >= {m.steady_after_s:g} s) {_f(m.tracking_error_steady_max_m, '.2e')} m",
             f"  infeasible ticks {m.infeasible_ticks}, stopped {m.stopped_ticks}, joint-limit violation "
@@ -283,7 +284,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--no-avoidance", action="store_true", help="drop the obstacle rows (11d)")
     p.add_argument(
-        "--no-self-collision", action="store_true", help="drop the self-collision rows (the robot's own links)"
+        "--no-self-collision",
+        action="store_true",
+        help="drop the self-collision rows (the robot's own links)",
     )
     p.add_argument("--duration", type=float, default=None, metavar="S", help="override the duration [s]")
     p.add_argument(

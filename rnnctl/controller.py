@@ -163,7 +163,9 @@ class Controller:
         self._solution: qpsolvers.Solution | None = None
         self._nq = self.robot.nq
         self._t_last = -np.inf
-        self._late = 1.5 * self.control_dt  # a step later than this after the previous one missed its deadline
+        self._late = (
+            1.5 * self.control_dt
+        )  # a step later than this after the previous one missed its deadline
         self._model, self._data = self.robot.model, self.robot.data
         # Where the views of Pinocchio's data are zero-copy, the binding call is all it takes.
         self._cjj = pin.computeJointJacobians if self.robot.views.zero_copy else _compute(self.robot)

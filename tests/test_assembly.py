@@ -48,7 +48,9 @@ def test_compiled_assembly_equals_reference_with_the_discrete_time_cap(name):
             got, ref = tick.problem, qp11(problem, q, t, control_dt=dt)
             for key in ("P", "q", "A", "b", "lb", "ub"):
                 a, b = getattr(got, key), getattr(ref, key)
-                np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, np.abs(b).max()), err_msg=f"{key} at dt={dt}")
+                np.testing.assert_allclose(
+                    a, b, rtol=0, atol=1e-12 * max(1.0, np.abs(b).max()), err_msg=f"{key} at dt={dt}"
+                )
             assert_rows_match(problem, tick, q, t, control_dt=dt)
             if dt:
                 rows, free = pair_rows(problem, q, t, control_dt=dt), pair_rows(problem, q, t)

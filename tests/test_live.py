@@ -31,13 +31,21 @@ def _kinds():
     """One obstacle of every kind (far from the arm), with a right-shaped and wrong-shaped updates."""
     c = [1.0, 1.0, 1.0]
     return [
-        (PointSet([[1.0, 1.0, 1.0], [1.1, 1.0, 1.0]]), np.ones((2, 3)), [np.ones((3, 2)), np.ones(6), np.ones((1, 6))]),
+        (
+            PointSet([[1.0, 1.0, 1.0], [1.1, 1.0, 1.0]]),
+            np.ones((2, 3)),
+            [np.ones((3, 2)), np.ones(6), np.ones((1, 6))],
+        ),
         (Sphere(c, 0.1), np.ones(3), [np.ones((3, 1)), np.ones(2), np.ones((1, 1, 3))]),
         (Cylinder(c, 0.1, 0.2, [0, 0, 1]), np.ones((1, 3)), [np.ones((3, 1)), np.ones(4)]),
         (Box(c, [0.1, 0.1, 0.1]), np.ones(3), [np.ones((3, 1)), np.ones((2, 3))]),
         (Capsule(c, 0.1, 0.2, [1, 0, 0]), np.ones(3), [np.ones((3, 1)), [[1, 1], [1, 1]]]),
         (ConvexMesh(_cube(), c), np.ones(3), [np.ones((3, 1)), np.ones(9)]),
-        (PointCloud(np.ones((4, 3)) + 1.0), np.ones((5, 3)), [np.ones((3, 5)), np.ones(15), np.ones((5, 3, 1))]),
+        (
+            PointCloud(np.ones((4, 3)) + 1.0),
+            np.ones((5, 3)),
+            [np.ones((3, 5)), np.ones(15), np.ones((5, 3, 1))],
+        ),
     ]
 
 
@@ -144,7 +152,9 @@ def test_cloud_extrapolation_is_held_at_the_horizon():
     for t, z in ((0.03, 0.33), (0.2, 0.35), (1.0, 0.35)):
         ctl.step(Q0, t)
         tick = ctl.last_qp
-        cloud_rows = (tick.pairs[:, 0] == 0) & (tick.pairs[:, 2] >= 1)  # obstacle pairs with the cloud's slots
+        cloud_rows = (tick.pairs[:, 0] == 0) & (
+            tick.pairs[:, 2] >= 1
+        )  # obstacle pairs with the cloud's slots
         assert cloud_rows.sum() >= _iiwa().a  # each point's nearest cloud point, at least
         np.testing.assert_allclose(tick.witness[cloud_rows, 2], z, atol=1e-12)
 

@@ -180,7 +180,9 @@ def test_pink_barrier_rows_are_pinks_own_collision_barrier_on_coal_shapes():
     from rnnctl.methods.pink_ import clearance_barrier, moving_points
 
     sc = _scene("iiwa-cylinder")
-    sc = replace(sc, parameters=replace(sc.parameters, activation_distance=10.0))  # rows for all pairs, as pink's
+    sc = replace(
+        sc, parameters=replace(sc.parameters, activation_distance=10.0)
+    )  # rows for all pairs, as pink's
     c = Controller(sc.control_problem(), ExactQP(), DT)
     q = c.robot.configuration(sc.q0)
     c.step(q, 0.0)

@@ -63,9 +63,9 @@ def test_self_pair_row_is_the_gradient_of_the_distance_on_both_sides():
                 dq[j] = EPS
                 p_plus = _frame_positions(robot, robot.integrate(q, dq, 1.0))
                 p_minus = _frame_positions(robot, robot.integrate(q, -dq, 1.0))
-                grad[j] = (np.linalg.norm(p_plus[i] - p_plus[k]) - np.linalg.norm(p_minus[i] - p_minus[k])) / (
-                    2 * EPS
-                )
+                grad[j] = (
+                    np.linalg.norm(p_plus[i] - p_plus[k]) - np.linalg.norm(p_minus[i] - p_minus[k])
+                ) / (2 * EPS)
             np.testing.assert_allclose(-asm.G[sl], grad, atol=1e-6)
             n = asm.rows[sl, 3:6]
             far_side = max(far_side, np.abs(n @ asm.jac[1 + k, :3]).max())  # B's own motion
@@ -79,7 +79,9 @@ def test_obstacle_pair_row_is_the_gradient_of_the_distance():
     q = robot.home
     p = _frame_positions(robot, q)
     sphere = Sphere(p[10] + [0.15, 0.05, 0.0], 0.05)
-    _, asm = _assembled(robot, [sphere], q, SelfCollision(enabled=False), activation_distance=10.0, row_budget=1000)
+    _, asm = _assembled(
+        robot, [sphere], q, SelfCollision(enabled=False), activation_distance=10.0, row_budget=1000
+    )
     rows = asm.rows
     obst = np.flatnonzero(rows[:, KIND] == OBSTACLE_PAIR)
     assert obst.size == robot.a  # every sphere's row: the budget holds them all
@@ -103,7 +105,13 @@ def test_broadphase_builds_rows_only_within_the_activation_distance():
     sphere = Sphere(p[5] + [0.0, 0.0, 0.2], 0.03)
     d, act = 0.05, 0.08
     _, asm = _assembled(
-        robot, [sphere], q, SelfCollision(enabled=False), safety_distance=d, activation_distance=act, row_budget=1000
+        robot,
+        [sphere],
+        q,
+        SelfCollision(enabled=False),
+        safety_distance=d,
+        activation_distance=act,
+        row_budget=1000,
     )
     D = np.linalg.norm(p - sphere.center, axis=1) - sphere.radius - robot.radii - d
     want = {int(i) for i in np.flatnonzero(D < act)}

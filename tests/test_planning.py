@@ -26,7 +26,11 @@ SHELF = Path(__file__).resolve().parents[1] / "examples" / "reach_shelf.toml"
 def shelf():
     sc = load_scenario(SHELF)
     robot = sc.load_robot()
-    return sc, robot, StateChecker(robot, sc.obstacles, sc.parameters.safety_distance, 0.01, robot_srdf("panda"))
+    return (
+        sc,
+        robot,
+        StateChecker(robot, sc.obstacles, sc.parameters.safety_distance, 0.01, robot_srdf("panda")),
+    )
 
 
 def _configurations(robot, count, seed):
@@ -37,7 +41,9 @@ def test_sphere_test_agrees_with_the_obstacles_own_distances():
     sc, robot, checker = shelf()
     for q in _configurations(robot, 200, 1):
         points = robot.kinematics(q).points  # the controller's kinematics, not the checker's
-        ref = min(float(np.min(o.proximity(points, 0.0).distance - robot.radii[:, None])) for o in sc.obstacles)
+        ref = min(
+            float(np.min(o.proximity(points, 0.0).distance - robot.radii[:, None])) for o in sc.obstacles
+        )
         ref -= checker.safety_distance
         assert checker.margin(q) == pytest.approx(ref, abs=1e-12)
         checker.forward(q)
@@ -73,7 +79,9 @@ def test_ik_reaches_the_pose_with_valid_configurations():
 def test_planned_path_keeps_the_real_geometry_clear_and_is_timed_within_the_limits():
     sc, robot, checker = shelf()
     start = robot.configuration(sc.q0)
-    goals = solve_ik(checker, Goal(sc.target.point, sc.target.orientation), _configurations(robot, 30, 4), wanted=2)
+    goals = solve_ik(
+        checker, Goal(sc.target.point, sc.target.orientation), _configurations(robot, 30, 4), wanted=2
+    )
     path = plan_path(checker, robot.joint_angles(start), [robot.joint_angles(g) for g in goals], 2.0, 0.25)
     assert path.found and path.waypoints.shape[1] == robot.n
     np.testing.assert_allclose(path.waypoints[0], robot.joint_angles(start), atol=1e-12)
@@ -85,6 +93,8 @@ def test_planned_path_keeps_the_real_geometry_clear_and_is_timed_within_the_limi
     assert np.all(rates <= 0.5 * robot.v_max + 1e-9)  # within s·θ̇⁺, by finite differences
     np.testing.assert_allclose(states[-1], path.waypoints[-1])
     coal_clearance = CollisionClearance(robot)
-    shapes = [(g, o.coal_placement(o.primitives()[0], o.center)) for o in sc.obstacles for g in o.coal_geometries()]
+    shapes = [
+        (g, o.coal_placement(o.primitives()[0], o.center)) for o in sc.obstacles for g in o.coal_geometries()
+    ]
     worst = min(coal_clearance.distance(robot.configuration(th), shapes).distance for th in states[::5])
     assert worst >= checker.safety_distance  # the meshes, measured by coal, keep d along the whole path

@@ -267,7 +267,8 @@ def test_obstacle_rows_match_finite_differences(problems):
             np.testing.assert_allclose(P.G[live] @ qdot, -ddist, atol=1e-7, err_msg=name)
             # h = sgn(D) g(|D|) + ∂|O A|/∂t (the obstacle's own motion, q frozen).
             dtime = (
-                _distances(robot, sc.obstacles, q, t + h)[keys] - _distances(robot, sc.obstacles, q, t - h)[keys]
+                _distances(robot, sc.obstacles, q, t + h)[keys]
+                - _distances(robot, sc.obstacles, q, t - h)[keys]
             ) / (2 * h)
             # (unavoidable rows are relaxed to half the fastest separation the box allows)
             want = np.sign(dist - d) * sc.parameters.class_k(np.abs(dist - d)) + dtime

@@ -14,7 +14,6 @@ import pytest
 from rnnctl import FixedPoint, Sphere, load_robot
 from rnnctl.exceptions import ScenarioError
 from rnnctl.methods import make_controller
-from rnnctl.planning.timing import TimedPath
 from rnnctl.qp.problem import ControlParameters
 from rnnctl.reach.monitor import ReachMonitor
 from rnnctl.reach.outcome import ReachClassifier, StallDetector
@@ -105,7 +104,9 @@ def _doc(**reach):
 
 
 def test_reach_table_reads_the_contract_and_sets_the_duration():
-    sc = parse_scenario(_doc(position_tolerance=0.02, orientation_tolerance=0.1, time_limit=7.5, guide="none"), "f.toml")
+    sc = parse_scenario(
+        _doc(position_tolerance=0.02, orientation_tolerance=0.1, time_limit=7.5, guide="none"), "f.toml"
+    )
     assert sc.reach == ReachSpec(0.02, 0.1, 7.5, "none") and sc.duration == 7.5
     assert parse_scenario(_doc(), "f.toml").reach.guide == "ompl"  # the default where ompl is installed
 
@@ -166,7 +167,9 @@ def test_a_reach_run_ends_at_its_outcome_and_writes_the_contract_keys(tmp_path):
 
     result = shelf_run("ompl")
     m = result.metrics
-    assert result.trajectory.t.shape == (m.ticks,) and result.trajectory.t[-1] == pytest.approx(m.time_to_reach_s)
+    assert result.trajectory.t.shape == (m.ticks,) and result.trajectory.t[-1] == pytest.approx(
+        m.time_to_reach_s
+    )
     write_run(result, tmp_path / "run")
     data = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert data["reach_outcome"] == "success" and data["time_to_reach_s"] == m.time_to_reach_s
@@ -184,7 +187,8 @@ def test_a_moving_obstacle_across_a_guided_path_is_avoided():
         return Scenario(name="moving", robot="panda", duration=6.0, control_dt=0.002, q0=start,
                         parameters=ControlParameters(safety_distance=d), rnn=RNNSettings(),
                         target=FixedPoint(goal.frame_position, goal.frame_rotation), obstacles=obstacles,
-                        steady_after=6.0, task="pose", reach=ReachSpec(time_limit=6.0, guide="ompl"))  # fmt: skip
+                        steady_after=6.0, task="pose",
+                        reach=ReachSpec(time_limit=6.0, guide="ompl"))  # fmt: skip
 
     # In free space the guided reach follows the straight joint path (RRTConnect joins start and
     # goal at once); a sphere rising at 0.35 m/s passes where the hand is halfway through that

@@ -167,7 +167,9 @@ def test_mesh_and_cloud_files_relative_to_the_scenario(tmp_path):
     assert (pc.neighbours, pc.influence) == (4, 0.2)
     problem = sc.control_problem()
     assert problem.build(Q0, 0.0).problem.G.shape == (problem.n_rows, 7)
-    assert problem.n_rows == min(problem.parameters.row_budget, problem.robot.a * 5 + problem.bodies.self_pairs.shape[0])
+    assert problem.n_rows == min(
+        problem.parameters.row_budget, problem.robot.a * 5 + problem.bodies.self_pairs.shape[0]
+    )
     _assert_equals_reference(problem, _states(5, 4))
 
 

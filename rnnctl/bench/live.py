@@ -102,8 +102,10 @@ def live_rows(ticks: int = 10_000) -> list[dict]:
 
 def markdown(rows: list[dict]) -> str:
     """The rows as a Markdown table, with the flat/noisy ratio of p99 per cloud rate."""
-    head = ("| table | cloud | update p50 / p99 / max [µs] | step p50 / p99 / max [µs] | update + step p50 / "
-            "p99 / max [µs] | ticks > 1 ms | deadline misses | first step [µs] | load avg | scheduler |")  # fmt: skip
+    head = (
+        "| table | cloud | update p50 / p99 / max [µs] | step p50 / p99 / max [µs] | update + step p50 / "
+        "p99 / max [µs] | ticks > 1 ms | deadline misses | first step [µs] | load avg | scheduler |"
+    )
     lines = [head, "|" + "---|" * 10]
     for r in rows:
         cells = [r["table"], r["cloud_rate"]]
@@ -130,8 +132,11 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m rnnctl.bench.live", description=__doc__.splitlines()[0])
     parser.add_argument("--ticks", type=int, default=10_000)
     parser.add_argument("--out", default="benchmarks")
-    parser.add_argument("--realtime", action="store_true",
-                        help="run the loop with SCHED_FIFO priority 50, as a robot's control loop would (root)")
+    parser.add_argument(
+        "--realtime",
+        action="store_true",
+        help="run the loop with SCHED_FIFO priority 50, as a robot's control loop would (root)",
+    )
     args = parser.parse_args(argv)
     if args.realtime:
         try:

@@ -83,7 +83,9 @@ class NEOParameters:
     influence_width: float = INFLUENCE_WIDTH
 
     def __post_init__(self) -> None:
-        check_positive("neo", **{f.name: getattr(self, f.name) for f in fields(self) if f.name != "manipulability_gain"})  # noqa: E501
+        check_positive(
+            "neo", **{f.name: getattr(self, f.name) for f in fields(self) if f.name != "manipulability_gain"}
+        )  # noqa: E501
         g = self.manipulability_gain
         if isinstance(g, bool) or not isinstance(g, (int, float)) or not (np.isfinite(g) and g >= 0):
             raise InvalidInput(f"neo manipulability_gain must be a number >= 0, got {g!r}")

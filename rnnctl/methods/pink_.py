@@ -45,8 +45,8 @@ import qpsolvers
 from rnnctl.controller import Controller
 from rnnctl.exceptions import RnnctlError
 from rnnctl.qp.obstacle_rows import MARGIN
-from rnnctl.solvers.base import Solver
 from rnnctl.qp.tasks import POSE
+from rnnctl.solvers.base import Solver
 
 #: Barrier gain κ [1/s] (the paper's K1 = 200 of g = 200|D|).
 BARRIER_GAIN = 200.0
@@ -109,7 +109,9 @@ class PinkPeer(Solver):
         self.model, self.data = robot.model, robot.model.createData()
         self.axes = list(robot.task_axes) if problem.space_dim != 3 else [0, 1, 2]
         self.pose = problem.task.code == POSE  # a pose task tracks R_d too (the target's, packed)
-        self.task = pink.FrameTask("rnnctl_task", position_cost=1.0, orientation_cost=1.0 if self.pose else 0.0)
+        self.task = pink.FrameTask(
+            "rnnctl_task", position_cost=1.0, orientation_cost=1.0 if self.pose else 0.0
+        )
         self.task.gain = problem.parameters.gain * self.dt
         rows = robot.a * problem.obstacle_count  # + the self pairs: their rows are pair rows too
         rows += problem.bodies.self_pairs.shape[0] if problem.self_rows else 0

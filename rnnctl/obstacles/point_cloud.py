@@ -211,7 +211,16 @@ class IndexBuffers:
         """The index of ``self.pts`` (bounded in ``self.lohi``) for :func:`nearest_k`."""
         nodes, used, vmax, slack = build_into(self.pts, vel, self.lohi, self.idx, self.cellof, self.fill,
                                               self.slots, self.node_f, self.node_i)  # fmt: skip
-        return self.pts, vel, self.idx, self.node_f[:nodes], self.node_i[:nodes], self.slots[:used], vmax, slack
+        return (
+            self.pts,
+            vel,
+            self.idx,
+            self.node_f[:nodes],
+            self.node_i[:nodes],
+            self.slots[:used],
+            vmax,
+            slack,
+        )
 
 
 def build_index(pts: np.ndarray, vel: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple:
@@ -546,8 +555,10 @@ class CloudGrid:
         bad = ingest(cloud, buf.pts, buf.lohi)
         if bad >= 0:
             raise InvalidObstacle(f"point cloud point {bad} is not finite")
-        vel = np.zeros((0, 3)) if velocity is None else np.ascontiguousarray(
-            np.broadcast_to(np.asarray(velocity, dtype=float), cloud.shape)
+        vel = (
+            np.zeros((0, 3))
+            if velocity is None
+            else np.ascontiguousarray(np.broadcast_to(np.asarray(velocity, dtype=float), cloud.shape))
         )
         #: The tuple :func:`nearest_k` takes.
         self.index = buf.build(vel)
@@ -567,7 +578,9 @@ def _array(value, what: str) -> np.ndarray:
     try:
         return np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise InvalidObstacle(f"{what} must be an (N, 3) array of numbers, got {type(value).__name__}") from exc
+        raise InvalidObstacle(
+            f"{what} must be an (N, 3) array of numbers, got {type(value).__name__}"
+        ) from exc
 
 
 def _shape(p: np.ndarray, what: str, count: int | None = None) -> None:

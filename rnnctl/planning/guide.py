@@ -225,7 +225,11 @@ class Guide:
         if t - self._last_check >= WORLD_CHECK:
             self._last_check = t
             now = self.problem.reference_points(t)
-            if self._snapshot is not None and now.size and np.max(np.abs(now - self._snapshot)) > WORLD_MOTION:
+            if (
+                self._snapshot is not None
+                and now.size
+                and np.max(np.abs(now - self._snapshot)) > WORLD_MOTION
+            ):
                 self._snapshot = now.copy()
                 if not self._rest_clear(tau, t):
                     self.plan(q, t, "world")

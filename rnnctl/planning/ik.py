@@ -73,7 +73,9 @@ def solve_ik(
                 e[3:] = log3(goal.rotation @ M.rotation.T)
             if np.linalg.norm(e[:3]) < tolerance[0] and (rows == 3 or np.linalg.norm(e[3:]) < tolerance[1]):
                 theta = robot.joint_angles(q)
-                if np.all((theta >= lo - 1e-9) | ~robot.bounded) and np.all((theta <= hi + 1e-9) | ~robot.bounded):
+                if np.all((theta >= lo - 1e-9) | ~robot.bounded) and np.all(
+                    (theta <= hi + 1e-9) | ~robot.bounded
+                ):
                     if checker.valid(q):
                         out.append(q.copy())
                 break

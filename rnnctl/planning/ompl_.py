@@ -150,5 +150,7 @@ def plan_path(
         if setup.haveExactSolutionPath() and bool(status):
             setup.simplifySolution(float(simplify_time))
             path = setup.getSolutionPath()
-            waypoints = np.array([[path.getState(k)[i] for i in range(n)] for k in range(path.getStateCount())])
+            waypoints = np.array(
+                [[path.getState(k)[i] for i in range(n)] for k in range(path.getStateCount())]
+            )
     return JointPath(waypoints, time.perf_counter() - begin, checker.checks - checks0, len(goals))

@@ -37,13 +37,17 @@ class TimedPath:
         if not 0 < speed <= 1:
             raise InvalidInput(f"path speed must be in (0, 1], got {speed!r}")
         steps = np.diff(W, axis=0)
-        durations = np.max(np.abs(steps) / (speed * np.asarray(v_max, dtype=float)), axis=1) if len(W) > 1 else []
+        durations = (
+            np.max(np.abs(steps) / (speed * np.asarray(v_max, dtype=float)), axis=1) if len(W) > 1 else []
+        )
         keep = np.concatenate([[True], np.asarray(durations) > 1e-9])  # drop repeated waypoints
         self.waypoints = W[keep]
         d = np.asarray(durations)[keep[1:]] if len(W) > 1 else np.zeros(0)
         self.times = np.concatenate([[0.0], np.cumsum(d)])
         self._times = self.times.tolist()
-        self.velocities = np.diff(self.waypoints, axis=0) / d[:, None] if len(d) else np.zeros((0, W.shape[1]))
+        self.velocities = (
+            np.diff(self.waypoints, axis=0) / d[:, None] if len(d) else np.zeros((0, W.shape[1]))
+        )
         lengths = np.linalg.norm(np.diff(self.waypoints, axis=0), axis=1)
         #: Joint-space length still ahead of each waypoint [rad].
         self.remaining = np.concatenate([np.cumsum(lengths[::-1])[::-1], [0.0]])

@@ -108,7 +108,11 @@ def spheres_clear(points, radii, prims, bounds, t, safety, slack):
     """
     for j in range(prims.shape[0]):
         dt = t - prims[j, 7]
-        cx, cy, cz = prims[j, 1] + prims[j, 4] * dt, prims[j, 2] + prims[j, 5] * dt, prims[j, 3] + prims[j, 6] * dt
+        cx, cy, cz = (
+            prims[j, 1] + prims[j, 4] * dt,
+            prims[j, 2] + prims[j, 5] * dt,
+            prims[j, 3] + prims[j, 6] * dt,
+        )
         need = safety + prims[j, MARGIN_COLUMN] + slack
         for i in range(points.shape[0]):
             px, py, pz = points[i, 0], points[i, 1], points[i, 2]
@@ -136,7 +140,9 @@ def near_pairs(oMi, joints, centers, radii, pairs, out):
     for g in range(joints.shape[0]):
         M = oMi[joints[g]]
         for r in range(3):
-            world[g, r] = M[9 + r] + M[r] * centers[g, 0] + M[3 + r] * centers[g, 1] + M[6 + r] * centers[g, 2]
+            world[g, r] = (
+                M[9 + r] + M[r] * centers[g, 0] + M[3 + r] * centers[g, 1] + M[6 + r] * centers[g, 2]
+            )
     count = 0
     for k in range(pairs.shape[0]):
         a, b = pairs[k, 0], pairs[k, 1]
@@ -298,7 +304,9 @@ class StateChecker:
             # Bounding balls of the geometries in their joints' frames: only pairs whose balls
             # overlap go to coal.
             self._joints, self._centers, self._balls = geometry_balls(gm)
-            self._pairs = np.array([[p.first, p.second] for p in gm.collisionPairs], dtype=np.int64).reshape(-1, 2)
+            self._pairs = np.array([[p.first, p.second] for p in gm.collisionPairs], dtype=np.int64).reshape(
+                -1, 2
+            )
             self._near = np.zeros(len(self._pairs), dtype=np.int64)
         self.checks = 0
 

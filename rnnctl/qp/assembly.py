@@ -212,7 +212,11 @@ class Assembly:
         header[H_OAX : H_OAX + mo] = axes
         header[H_NTAX] = len(robot.task_axes)
         header[H_TAX : H_TAX + len(robot.task_axes)] = robot.task_axes
-        header[H_B], header[H_NG], header[H_NP] = problem.obstacle_count, tables.joints.shape[0], tables.self_pairs.shape[0]
+        header[H_B], header[H_NG], header[H_NP] = (
+            problem.obstacle_count,
+            tables.joints.shape[0],
+            tables.self_pairs.shape[0],
+        )
         header[H_NQP], header[H_NK] = tables.group_pairs.shape[0], problem.pair_keys
         header[H_NC], header[H_NE] = max(4 * r, 64) if r else 0, problem.external_count
         header[H_OBST], header[H_SELF] = int(problem.obstacle_rows), int(problem.self_rows)

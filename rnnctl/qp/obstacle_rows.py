@@ -168,7 +168,9 @@ def pair_rows(ib, v, J, oMi, prims, ext, t, obstacles_on, self_on, G, h):
             for q in range(gstart[g], gstart[g + 1]):
                 s = gmembers[q]
                 pz = pos[1 + s, x2] if m == 3 else 0.0
-                dist = _obstacle_geometry(prims, ext, v.ext_col, j, s, pos[1 + s, x0], pos[1 + s, x1], pz, t)[0]
+                dist = _obstacle_geometry(prims, ext, v.ext_col, j, s, pos[1 + s, x0], pos[1 + s, x1], pz, t)[
+                    0
+                ]
                 if not dist < np.inf:
                     continue
                 clear = dist - radii[s]
@@ -194,7 +196,11 @@ def pair_rows(ib, v, J, oMi, prims, ext, t, obstacles_on, self_on, G, h):
             continue
         for p in range(gpstart[q], gpstart[q + 1]):
             s, k = spairs[p, 0], spairs[p, 1]
-            dx, dy, dz = pos[1 + s, 0] - pos[1 + k, 0], pos[1 + s, 1] - pos[1 + k, 1], pos[1 + s, 2] - pos[1 + k, 2]
+            dx, dy, dz = (
+                pos[1 + s, 0] - pos[1 + k, 0],
+                pos[1 + s, 1] - pos[1 + k, 1],
+                pos[1 + s, 2] - pos[1 + k, 2],
+            )
             clear = np.sqrt(dx * dx + dy * dy + dz * dz) - radii[s] - radii[k]
             if clear < near[s, NEAR_SELF]:
                 near[s, NEAR_SELF], near[s, NEAR_PARTNER] = clear, k
@@ -265,7 +271,11 @@ def pair_rows(ib, v, J, oMi, prims, ext, t, obstacles_on, self_on, G, h):
             k = -1
         else:
             s, k = spairs[key - a * B, 0], spairs[key - a * B, 1]
-            dx, dy, dz = pos[1 + s, 0] - pos[1 + k, 0], pos[1 + s, 1] - pos[1 + k, 1], pos[1 + s, 2] - pos[1 + k, 2]
+            dx, dy, dz = (
+                pos[1 + s, 0] - pos[1 + k, 0],
+                pos[1 + s, 1] - pos[1 + k, 1],
+                pos[1 + s, 2] - pos[1 + k, 2],
+            )
             dist = np.sqrt(dx * dx + dy * dy + dz * dz)
             if dist > 1e-12:
                 nx, ny, nz = dx / dist, dy / dist, dz / dist

@@ -308,7 +308,11 @@ class ControlProblem:
                 staged.append((i, ob, ob.validate(pos[i], v)))  # checked (and indexed) before any change
             else:
                 shaped.append(
-                    (i, self._shaped(pos[i], i, "positions"), None if v is None else self._shaped(v, i, "velocities"))
+                    (
+                        i,
+                        self._shaped(pos[i], i, "positions"),
+                        None if v is None else self._shaped(v, i, "velocities"),
+                    )
                 )
         if t is not None:
             self._check_stamp(t, [i for i, *_ in shaped] + [i for i, *_ in staged])
@@ -443,7 +447,9 @@ class ControlProblem:
                 self._refuse_ahead(float(self._last[ahead, 6]), t, "first tick")
         live.t_tick_prev, live.t_tick, live.wall_tick = live.t_tick, t, time.perf_counter()
         if t > live.due:
-            live.due = hold_at_horizon(self.prims, live.moving, self._estimable, t, live.horizon, self.space_dim)
+            live.due = hold_at_horizon(
+                self.prims, live.moving, self._estimable, t, live.horizon, self.space_dim
+            )
 
     def reference_points(self, t: float) -> np.ndarray:
         """Where the obstacles are at ``t`` [s]: their centres or points, shape (b, dim)."""

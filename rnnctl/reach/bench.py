@@ -156,5 +156,13 @@ def run_benchmark(tasks: list[Task], out, workers: int = 2, scheduler=None, chun
     from rnnctl.sweep.runner import run_sweep
 
     return run_sweep(
-        tasks, out, workers, scheduler, chunk, progress, scene=make_problem, run=run_reach, table=reach_table(out)
+        tasks,
+        out,
+        workers,
+        scheduler,
+        chunk,
+        progress,
+        scene=make_problem,
+        run=run_reach,
+        table=reach_table(out),
     )

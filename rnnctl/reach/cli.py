@@ -41,14 +41,18 @@ def add_arguments(p) -> None:
         metavar="M,...",
         help=f"reach methods (default all: {', '.join(REACH_METHODS)})",
     )
-    p.add_argument("--time-limit", type=float, default=10.0, metavar="S", help="time limit of a reach [s] (default 10)")
+    p.add_argument(
+        "--time-limit", type=float, default=10.0, metavar="S", help="time limit of a reach [s] (default 10)"
+    )
     p.add_argument("--out", default="reaching", metavar="DIR", help="results folder (default reaching)")
     p.add_argument("--workers", type=int, default=2, help="local cluster worker processes (default 2)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="use this Dask scheduler instead")
     p.add_argument("--chunk", type=int, default=20, help="rows per appended chunk file (default 20)")
     p.add_argument("--report", action="store_true", help="only write the report from the results in --out")
     p.add_argument("--no-report", action="store_true", help="do not write the report after the runs")
-    p.add_argument("--export", default=None, metavar="DIR", help="write the problems as scenario files and stop")
+    p.add_argument(
+        "--export", default=None, metavar="DIR", help="write the problems as scenario files and stop"
+    )
 
 
 def _export(robots: dict[str, int], time_limit: float, folder: str) -> int:

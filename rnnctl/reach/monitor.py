@@ -64,7 +64,8 @@ class ReachMeter:
         self.measured += 1
         centers = self.problem.reference_points(t)
         shapes = [
-            (self.geometries[j][0], self.geometries[j][1].coal_placement(prims[j], centers[j])) for j in near.tolist()
+            (self.geometries[j][0], self.geometries[j][1].coal_placement(prims[j], centers[j]))
+            for j in near.tolist()
         ]
         return self.clearance.distance(q, shapes).distance
 

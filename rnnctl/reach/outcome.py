@@ -74,7 +74,9 @@ class ReachClassifier:
         if not self.pose:
             return float(position_error)
         s = self.spec
-        return float(position_error) + s.position_tolerance / s.orientation_tolerance * float(orientation_error)
+        return float(position_error) + s.position_tolerance / s.orientation_tolerance * float(
+            orientation_error
+        )
 
     def within(self, position_error: float, orientation_error: float) -> bool:
         """Whether the goal is reached within the tolerances."""
@@ -110,7 +112,9 @@ class ReachClassifier:
             return self._end("success", t)
         if t >= self.spec.time_limit - 1e-9:
             return self._end("timeout", t)
-        self.stalled = False if following else self.detector.stalled(t, self.error(position_error, orientation_error))
+        self.stalled = (
+            False if following else self.detector.stalled(t, self.error(position_error, orientation_error))
+        )
         return None
 
     stalled: bool = False

@@ -151,7 +151,9 @@ def _errors(cols) -> str:
     out = []
     for what, mask in (("error", bad), ("skipped", skipped)):
         seen: dict[tuple, int] = {}
-        for m, t, msg in zip(cols["method"][mask], cols["error_type"][mask], cols["error_message"][mask], strict=True):
+        for m, t, msg in zip(
+            cols["method"][mask], cols["error_type"][mask], cols["error_message"][mask], strict=True
+        ):
             key = (m, t, str(msg)[:160])
             seen[key] = seen.get(key, 0) + 1
         out += [f"- {what}: {m}, {n} × `{t}`: {msg}" for (m, t, msg), n in sorted(seen.items())]
@@ -177,8 +179,7 @@ def write_report(folder) -> Path:
         "simplification); tick = kinematics + QP (11) + method (+ the guide's target and posture), "
         "medians over runs of each run's p50 and p99.",
         "",
-        f"{len(set(zip(cols['robot'], cols['seed'], strict=True)))} problems, "
-        f"{cols['method'].size} rows.",
+        f"{len(set(zip(cols['robot'], cols['seed'], strict=True)))} problems, {cols['method'].size} rows.",
         "",
         "## All robots",
         "",

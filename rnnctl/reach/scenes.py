@@ -157,7 +157,10 @@ def _shelves(rng, h, front, r):
     boards = bottom + np.concatenate([[0.0], np.cumsum(heights)])
     u0, u1, v0, v1 = front, front + depth, vc - width / 2, vc + width / 2
     top = boards[-1]
-    cub = [((u0, v0 - PANEL, bottom), (u1, v0, top + PANEL)), ((u0, v1, bottom), (u1, v1 + PANEL, top + PANEL))]
+    cub = [
+        ((u0, v0 - PANEL, bottom), (u1, v0, top + PANEL)),
+        ((u0, v1, bottom), (u1, v1 + PANEL, top + PANEL)),
+    ]
     cub.append(((u1, v0 - PANEL, bottom), (u1 + PANEL, v1 + PANEL, top + PANEL)))
     cub += [((u0, v0, z), (u1, v1, z + PANEL)) for z in boards]
     divider = rng.random() < 0.5
@@ -257,7 +260,8 @@ def _industrial_b(rng, h, front, r):
     cub.append(((front, vcv, zc - 0.08), (front + 0.7, vcv + 0.3, zc)))
     cub.append(((front + 0.75, vcv - 0.1, 0.0), (front + 0.85, vcv, zc + 0.5)))  # a fence post
     regions = [
-        Region(np.array([u0 + 0.08, wv0 + 0.08, wz + 0.08]), np.array([u0 + depth * 0.5, wv1 - 0.08, wz + wh - 0.08]),
+        Region(np.array([u0 + 0.08, wv0 + 0.08, wz + 0.08]),
+               np.array([u0 + depth * 0.5, wv1 - 0.08, wz + wh - 0.08]),
                np.array([1.0, 0.0, 0.0]), "inside the machine"),
         Region(np.array([front, vcv + 0.05, zc + 0.12]), np.array([front + 0.4, vcv + 0.25, zc + 0.25]),
                np.array([0.0, 0.0, -1.0]), "over the conveyor"),
@@ -266,7 +270,11 @@ def _industrial_b(rng, h, front, r):
 
 
 def _tunnel(rng, h, front, r):
-    length, inner_w, inner_h = _u(rng, 0.3, 0.5), _u(rng, 2 * r + 0.14, 2 * r + 0.24), _u(rng, 2 * r + 0.12, 2 * r + 0.2)
+    length, inner_w, inner_h = (
+        _u(rng, 0.3, 0.5),
+        _u(rng, 2 * r + 0.14, 2 * r + 0.24),
+        _u(rng, 2 * r + 0.12, 2 * r + 0.2),
+    )
     vc, zc = _u(rng, -0.15, 0.15), h + _u(rng, -0.25, 0.1)
     u0, u1 = front, front + length
     v0, v1, z0, z1 = vc - inner_w / 2, vc + inner_w / 2, max(0.02, zc - inner_h / 2), zc + inner_h / 2
@@ -279,7 +287,8 @@ def _tunnel(rng, h, front, r):
     ub = _u(rng, u0 + 0.6 * length, u1 - b)
     cub.append(((ub - b, v0, z0), (ub + b, v0 + _u(rng, 0.06, 0.12), z0 + _u(rng, 0.05, 0.1))))
     regions = [
-        Region(np.array([u0 + 0.04, v0 + 0.1, z0 + 0.09]), np.array([u0 + 0.55 * length, v1 - 0.1, max(z0 + 0.09, z1 - 0.09)]),
+        Region(np.array([u0 + 0.04, v0 + 0.1, z0 + 0.09]),
+               np.array([u0 + 0.55 * length, v1 - 0.1, max(z0 + 0.09, z1 - 0.09)]),
                np.array([1.0, 0.0, 0.0]), "inside the tunnel"),
     ]  # fmt: skip
     return cub, regions
@@ -394,8 +403,8 @@ def generate_problem(
         loose = [b for b in loose if base_clearance(robot, [b]) >= d + spec.base_clearance]
         boxes = (structure + loose)[: max(total, len(structure))]
         checker = StateChecker(robot, boxes, d, spec.slack, srdf)
-        free = Region(np.array([0.15, -0.3, shoulder[2] - 0.2]), np.array([front - 0.12, 0.3, shoulder[2] + 0.3]),
-                      None, "before the scene")  # fmt: skip
+        free = Region(np.array([0.15, -0.3, shoulder[2] - 0.2]),
+                      np.array([front - 0.12, 0.3, shoulder[2] + 0.3]), None, "before the scene")  # fmt: skip
         g = int(rng.integers(len(regions)))
         q_goal = _configuration(rng, checker, frame, regions[g], True, spec.approach_axis)
         if q_goal is None:

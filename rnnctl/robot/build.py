@@ -53,7 +53,9 @@ def srdf_state(model: pin.Model, srdf: Path | None, state: str, spec: RobotSpec)
     return states[state]
 
 
-def locked_set(full: pin.Model, spec: RobotSpec, home_full: np.ndarray | None) -> tuple[list[str], list[float]]:
+def locked_set(
+    full: pin.Model, spec: RobotSpec, home_full: np.ndarray | None
+) -> tuple[list[str], list[float]]:
     """The joints to lock and their positions: ``spec.locked_joints`` at ``locked_positions``
     (0 by default) and, with ``spec.joints``, every joint not named there, at the spec's home
     (an SRDF state, or a vector of the whole model's nq coordinates) if it gives one, else at
@@ -81,7 +83,9 @@ def locked_set(full: pin.Model, spec: RobotSpec, home_full: np.ndarray | None) -
             values.append(math.atan2(base[joint.idx_q + 1], base[joint.idx_q]))
         else:
             raise RobotSpecError(
-                spec.source, f"joint {name!r} has {joint.nq} coordinates; cannot lock it (keep it in joints)", "joints"
+                spec.source,
+                f"joint {name!r} has {joint.nq} coordinates; cannot lock it (keep it in joints)",
+                "joints",
             )
         names.append(name)
     return names, values
@@ -138,7 +142,10 @@ def override_limits(model: pin.Model, spec: RobotSpec, full: pin.Model) -> pin.M
         return model
     model = pin.Model(model) if model is full else model  # never change a caller's model
     names = _joint_names(model)
-    for key, entries in (("position_limits", spec.position_limits), ("velocity_limits", spec.velocity_limits)):
+    for key, entries in (
+        ("position_limits", spec.position_limits),
+        ("velocity_limits", spec.velocity_limits),
+    ):
         if entries is None:
             continue
         if entries[0][0] is None and len(entries) != len(names):
@@ -151,13 +158,17 @@ def override_limits(model: pin.Model, spec: RobotSpec, full: pin.Model) -> pin.M
             name = names[k] if entry[0] is None else entry[0]
             if name not in names:
                 raise RobotSpecError(
-                    spec.source, f"joint {name!r} is not a joint of the model; its joints: {', '.join(names)}", key
+                    spec.source,
+                    f"joint {name!r} is not a joint of the model; its joints: {', '.join(names)}",
+                    key,
                 )
             joint = model.joints[model.getJointId(name)]
             if key == "velocity_limits":
                 model.velocityLimit[joint.idx_v] = entry[1]
             elif joint.nq != 1:
-                raise RobotSpecError(spec.source, f"joint {name!r} is continuous: it has no position limits", key)
+                raise RobotSpecError(
+                    spec.source, f"joint {name!r} is continuous: it has no position limits", key
+                )
             else:
                 model.lowerPositionLimit[joint.idx_q] = entry[1]
                 model.upperPositionLimit[joint.idx_q] = entry[2]
@@ -246,7 +257,9 @@ class AmbiguousTaskFrame(RobotSpecError):
         )
 
 
-def _points(spec: RobotSpec, model: pin.Model, collision: pin.GeometryModel | None, cacheable: bool, locks=()):
+def _points(
+    spec: RobotSpec, model: pin.Model, collision: pin.GeometryModel | None, cacheable: bool, locks=()
+):
     if spec.critical_points is not None:
         return list(spec.critical_points)
     if collision is None:

@@ -92,10 +92,10 @@ def load_robot(
             ``task_offset``, ``task_axes``, ``locked_joints``, ``locked_positions``,
             ``critical_points`` (CriticalPoint objects or tables, or ``"generated"``),
             ``extra_points``, ``point_spacing``, ``max_radius``, ``overhang``,
-            ``include_fixed``, ``home``, ``name``, ``description``; ``joints`` (keep only these joints: the others are locked at
-            the spec's home, an SRDF state or a vector of the whole model's coordinates, if
-            it gives one, else at 0 moved into their limits;
-            a joint also in ``locked_joints`` is refused), ``position_limits`` ([lower,
+            ``include_fixed``, ``home``, ``name``, ``description``; ``joints`` (keep only
+            these joints: the others are locked at the spec's home, an SRDF state or a
+            vector of the whole model's coordinates, if it gives one, else at 0 moved into
+            their limits; a joint also in ``locked_joints`` is refused), ``position_limits`` ([lower,
             upper] per joint [rad or m]: a list of n pairs, or a dict {joint: pair} for
             some) and ``velocity_limits`` (positive [rad/s or m/s]: n numbers or a dict),
             which replace the URDF's limits of the joints kept.

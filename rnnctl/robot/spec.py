@@ -128,7 +128,9 @@ def _limits(r: TableReader, key: str, pair: bool):
     elif isinstance(value, (list, tuple)):
         items = [(None, v) for v in value]
     else:
-        raise r.error(key, f"expected a list (one entry per joint) or a table {{joint = entry}}, got {value!r}")
+        raise r.error(
+            key, f"expected a list (one entry per joint) or a table {{joint = entry}}, got {value!r}"
+        )
     if not items:
         raise r.error(key, "expected at least one entry, got none")
     out = []
@@ -255,7 +257,9 @@ def parse_spec(
             raise r.error("joints", f"expected distinct joint names (at least one), got {list(spec.joints)}")
         kept = set(spec.joints) & set(spec.locked_joints)
         if kept:
-            raise r.error("joints", f"joints {sorted(kept)} are both kept (joints) and locked (locked_joints)")
+            raise r.error(
+                "joints", f"joints {sorted(kept)} are both kept (joints) and locked (locked_joints)"
+            )
     r.finish()
     return spec
 

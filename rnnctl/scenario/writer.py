@@ -112,7 +112,8 @@ def _posture(posture) -> dict:
 def _self_collision(sc) -> dict:
     if sc.pairs is not None:
         raise InvalidInput(
-            "scenario files cannot hold a self_collision pairs object (the robot's SRDF or pair file gives them)"
+            "scenario files cannot hold a self_collision pairs object "
+            "(the robot's SRDF or pair file gives them)"
         )
     return {"enabled": bool(sc.enabled), "margin": float(sc.margin)}
 

@@ -120,9 +120,14 @@ class Metrics:
         ):
             out.append(f"clearance {self.min_clearance_m:.4f} m < d - 1 mm = {d - SAFETY_TOLERANCE:.4f} m")
         s = self.self_margin_m
-        if self.self_collision and self.min_self_clearance_m is not None and self.min_self_clearance_m < s - SAFETY_TOLERANCE:
+        if (
+            self.self_collision
+            and self.min_self_clearance_m is not None
+            and self.min_self_clearance_m < s - SAFETY_TOLERANCE
+        ):
             out.append(
-                f"self clearance {self.min_self_clearance_m:.4f} m ({' / '.join(self.min_self_clearance_pair or [])})"
+                f"self clearance {self.min_self_clearance_m:.4f} m "
+                f"({' / '.join(self.min_self_clearance_pair or [])})"
                 f" < margin - 1 mm = {s - SAFETY_TOLERANCE:.4f} m"
             )
         if self.max_joint_limit_violation_rad > 1e-9:

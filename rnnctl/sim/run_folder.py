@@ -246,7 +246,8 @@ def load_run(folder: str | Path, with_scenario: bool = True) -> RunFolder:
     if traj.q.shape[1] != robot.nq or traj.body_clearance.shape[1] != groups:
         raise RunFolderError(
             folder,
-            f"trajectory.npz (q of {traj.q.shape[1]} coordinates, {traj.body_clearance.shape[1]} bodies) does not "
+            f"trajectory.npz (q of {traj.q.shape[1]} coordinates, "
+            f"{traj.body_clearance.shape[1]} bodies) does not "
             f"fit the robot {robot.name} of {SCENARIO_FILE} ({robot.nq} coordinates, {groups} bodies)",
         )
     run.scenario, run.robot = scenario, robot

@@ -142,7 +142,9 @@ class Trajectory:
 
     def head(self, ticks: int) -> Trajectory:
         """The first ``ticks`` ticks (a run that ended early, e.g. a reach at its outcome)."""
-        return Trajectory(**{k: (v[:ticks] if v.shape[0] == self.t.shape[0] else v) for k, v in self.arrays().items()})
+        return Trajectory(
+            **{k: (v[:ticks] if v.shape[0] == self.t.shape[0] else v) for k, v in self.arrays().items()}
+        )
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The fields as a name → array mapping (for ``trajectory.npz``)."""

@@ -171,7 +171,6 @@ def _immovable_clearance(obstacle, parts: ImmovableParts, times: np.ndarray) -> 
     """min over ``times`` of the clearance between ``obstacle`` and the immovable parts [m]."""
     import coal
 
-
     worst = np.inf
     if parts.points.size:
         worst = _min_clearance(obstacle, np.broadcast_to(parts.points, (times.size, *parts.points.shape)),

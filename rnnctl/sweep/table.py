@@ -92,7 +92,9 @@ class ResultsTable:
         if not rows:
             return None
         self.chunks.mkdir(parents=True, exist_ok=True)
-        table = pa.Table.from_pylist([{k: r.get(k) for k in self.schema.names} for r in rows], schema=self.schema)
+        table = pa.Table.from_pylist(
+            [{k: r.get(k) for k in self.schema.names} for r in rows], schema=self.schema
+        )
         name = f"part-{uuid.uuid4().hex}.parquet"
         with atomic_file(self.chunks / name, "wb") as f:
             pq.write_table(table, f)

@@ -86,6 +86,7 @@ def _planar_view(result, fig):
         fontsize=7,
         loc="lower right",
     )
+
     def update(k: int) -> None:
         chain = arm_chain(robot, log.q[k])
         arm.set_data(chain[:, 0], chain[:, 1])
@@ -153,6 +154,7 @@ def _spatial_view(result, fig):
     clock = ax.text2D(
         0.98, 0.97, "", transform=ax.transAxes, ha="right", va="top", fontsize=8, family="monospace"
     )
+
     def update(k: int) -> None:
         joints, tip = robot.positions_3d(log.q[k])
         chain = np.vstack([np.zeros(3), joints, tip])

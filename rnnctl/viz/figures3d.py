@@ -177,7 +177,10 @@ def build_figures_3d(result) -> dict:
             else:
                 ax.scatter(*a_i, color=WORST_COLOUR, s=6)
         ax.plot(
-            *np.array([pair.centre, pair.b]).T, color="k", lw=1.5, label=f"nearest pair, {pair.clearance:.3f} m"
+            *np.array([pair.centre, pair.b]).T,
+            color="k",
+            lw=1.5,
+            label=f"nearest pair, {pair.clearance:.3f} m",
         )
     equal_axes(ax, np.vstack(extent))
     ax.set_title(

@@ -91,7 +91,9 @@ def nearest_pair(traj, robot, k: int, scenario=None) -> Pair | None:
             best = (float(clear[i, c]), i, start + c, near.normal[i, c], near.witness[i, c])
         start += near.distance.shape[1]
     clear, i, j, normal, witness = best
-    return Pair(centres[i] - robot.radii[i] * normal, witness, centres[i], clear, pair_name(robot, i, j), int(i))
+    return Pair(
+        centres[i] - robot.radii[i] * normal, witness, centres[i], clear, pair_name(robot, i, j), int(i)
+    )
 
 
 def worst_tick(traj) -> int:
