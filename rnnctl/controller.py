@@ -213,9 +213,7 @@ class Controller:
             q = np.ascontiguousarray(self.robot.check_configuration(q), dtype=float)
         if not (type(t) is float and math.isfinite(t) and t >= self._t_last):
             t = self._time(t)
-        if t - self._t_last > self._late and self._t_last > -np.inf:
-            self.info.deadline_misses += 1
-        self._t_last = t
+        self._advance(t)
         start = time.perf_counter()
         info, asm = self.info, self.assembly
         if self._rnn is not None:
@@ -259,7 +257,7 @@ class Controller:
         cjj, model, data, V = pin.computeJointJacobians, self._model, self._data, self.robot.views
         J, oMi, ib, fb, prims, lam, out = V.J, V.oMi, asm.ib, asm.fb, problem.prims, rnn.lam, rnn.out
         ext, command_of = asm.ext, self._command
-        params, nq, late, inf = asm.params, (self._nq,), self._late, np.inf
+        params, nq, advance = asm.params, (self._nq,), self._advance
         clock, isfinite, f64 = time.perf_counter, math.isfinite, np.float64
         controller = self
 
@@ -275,9 +273,7 @@ class Controller:
             status = rnn_tick(q, t, J, oMi, ib, fb, problem.target_packed, prims, ext, lam, out)
             if status != OK:
                 check_status(status, q, t)
-            if t - controller._t_last > late and controller._t_last > -inf:
-                info.deadline_misses += 1
-            controller._t_last = t
+            advance(t)
             command = command_of(out, params[P_CLIP])  # the update's clip: 0 inside the box, −1 not finite
             info.solve_time = clock() - start
             return command
@@ -326,8 +322,15 @@ class Controller:
             raise InvalidInput(
                 f"t went back in time ({t} s after {self._t_last} s); call reset() to start a new run"
             )
-        self._t_last = t
         return t
+
+    def _advance(self, t: float) -> None:
+        """Make ``t`` (checked: finite, not before the last) the controller's time; a step more
+        than 1.5 Δt after the previous one missed its deadline (``info.deadline_misses``).
+        Every tick path calls it: the general one and the fast paths (RNN, DAQP)."""
+        if t - self._t_last > self._late and self._t_last > -np.inf:
+            self.info.deadline_misses += 1
+        self._t_last = t
 
     @property
     def last_qp(self) -> TickQP:

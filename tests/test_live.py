@@ -166,6 +166,9 @@ def test_deadline_misses_count_late_ticks():
     assert ctl.info.deadline_misses == 2 and "deadline_misses=2" in repr(ctl.info)
     ctl.reset()
     assert ctl.info.deadline_misses == 0
+    for t in (np.float64(0.0), 0.001, np.float64(0.005)):  # a time that is not a float counts too
+        ctl.step(Q0, t)
+    assert ctl.info.deadline_misses == 1
 
 
 def test_clock_is_the_controller_time_base():

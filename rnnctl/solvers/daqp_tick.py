@@ -345,7 +345,7 @@ def fast_path(tick: DAQPTick, controller):
     nq, f64, isfinite, perf = (controller._nq,), np.float64, math.isfinite, time.perf_counter
     out, box = tick.out, asm.box
     solve = tick.solve
-    late, inf = controller._late, np.inf
+    advance = controller._advance
 
     def fast(q, t):
         if not (
@@ -358,9 +358,7 @@ def fast_path(tick: DAQPTick, controller):
         status = assemble_daqp(q, t, J, oMi, ib, fb, problem.target_packed, prims, ext, flat)
         if status != OK:
             check_status(status, q, t)
-        if t - controller._t_last > late and controller._t_last > -inf:
-            info.deadline_misses += 1
-        controller._t_last = t
+        advance(t)
         change, iterations, infeasible = solve()
         controller._solution = None  # built on demand from tick.last (Controller.last_solution)
         info.iterations = iterations
