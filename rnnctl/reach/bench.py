@@ -16,11 +16,10 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-import numpy as np
 import pyarrow as pa
 
 from rnnctl.reach.scenes import KINDS, generate_problem, spec_for, with_guide
-from rnnctl.sweep.runner import Task, _base_row, error_row
+from rnnctl.sweep.runner import Task, error_row, simulate_row
 from rnnctl.sweep.table import ResultsTable
 
 #: Reach method → (controller method of :data:`rnnctl.methods.METHODS`, guide).
@@ -93,9 +92,7 @@ def _facts(scenario) -> dict:
 
 def run_reach(task: Task, scenario) -> dict:
     """Run reach method ``task.method`` on the problem and return its row (a task; never raises)."""
-    from rnnctl.methods import METHODS, PinkUnsupported, make_controller
-    from rnnctl.sim.simulator import simulate
-    from rnnctl.sweep.scenes import cached_robot
+    from rnnctl.methods import METHODS, PinkUnsupported
 
     facts = _facts(scenario)
     try:
@@ -103,16 +100,14 @@ def run_reach(task: Task, scenario) -> dict:
         if controller_method not in METHODS:
             raise PinkUnsupported(f"method {controller_method!r} is not in this build's rnnctl.methods")
         problem = with_guide(scenario, guide)
-        robot = cached_robot(problem.robot)
-        controller = make_controller(controller_method, problem.control_problem(robot), problem.control_dt)
-        result = simulate(problem, controller=controller)
     except PinkUnsupported as exc:
         return {**error_row(task, exc, "skipped"), **facts}
     except Exception as exc:  # a failing run is a row, whatever it raised
         return {**error_row(task, exc), **facts}
-    m, log = result.metrics, result.trajectory
-    finite = all(np.all(np.isfinite(a)) for a in (log.q, log.qdot, log.clearance))
-    row = {**_base_row(task), **facts, "status": "ok", "finite": bool(finite)}
+    result, row = simulate_row(task, problem, controller_method, facts)
+    if result is None:
+        return row
+    m = result.metrics
     reach = m.reach or {}
     row.update(
         outcome=m.reach_outcome,

@@ -160,27 +160,42 @@ def run_method(task: Task, scenario) -> dict:
         return _run_method(task, scenario)
 
 
-def _run_method(task: Task, scenario) -> dict:
+def simulate_row(task: Task, scenario, method: str, facts: dict, geometry: bool | None = None):
+    """``method``'s controller on ``scenario`` through the simulator, as a row task does it
+    (the sweep's and the reaching benchmark's; never raises).
+
+    Returns:
+        (result, row): the row holds the base keys, ``facts``, ``status`` and ``finite``; the
+        result is None when the run failed, and the row says why (``skipped``: the method
+        cannot express the scene; ``error``: the exception's type and message).
+    """
     from rnnctl.methods import PinkUnsupported, make_controller
     from rnnctl.sim.simulator import simulate
 
+    try:
+        robot = cached_robot(scenario.robot)
+        controller = make_controller(method, scenario.control_problem(robot), scenario.control_dt)
+        result = simulate(scenario, controller=controller, geometry=geometry)
+    except PinkUnsupported as exc:
+        return None, {**error_row(task, exc, "skipped"), **facts}
+    except Exception as exc:  # a failing run is a row, whatever it raised
+        return None, {**error_row(task, exc), **facts}
+    log = result.trajectory
+    finite = all(np.all(np.isfinite(a)) for a in (log.q, log.qdot, log.clearance))
+    return result, {**_base_row(task), **facts, "status": "ok", "finite": bool(finite)}
+
+
+def _run_method(task: Task, scenario) -> dict:
     facts = {
         "dynamic": any(np.any(o.primitives()[:, 4:7] != 0) for o in scenario.obstacles),
         "obstacles": ",".join(type(o).__name__ for o in scenario.obstacles),
     }
-    try:
-        robot = cached_robot(scenario.robot)
-        controller = make_controller(task.method, scenario.control_problem(robot), scenario.control_dt)
-        # The critical points are what the methods are compared on; the coal clearance of the
-        # meshes is not in Table 1, and measuring it every tick cost half of an rnn run.
-        result = simulate(scenario, controller=controller, geometry=False)
-    except PinkUnsupported as exc:
-        return {**error_row(task, exc, "skipped"), **facts}
-    except Exception as exc:  # a failing run is a row, whatever it raised
-        return {**error_row(task, exc), **facts}
-    m, log = result.metrics, result.trajectory
-    finite = all(np.all(np.isfinite(a)) for a in (log.q, log.qdot, log.clearance))
-    row = {**_base_row(task), **facts, "status": "ok", "finite": bool(finite)}
+    # The critical points are what the methods are compared on; the coal clearance of the
+    # meshes is not in Table 1, and measuring it every tick cost half of an rnn run.
+    result, row = simulate_row(task, scenario, task.method, facts, geometry=False)
+    if result is None:
+        return row
+    m, log, controller = result.metrics, result.trajectory, result.controller
     for k in ROW_METRICS:
         row[k] = m[k]
     for k in CORE_METRICS:
